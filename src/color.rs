@@ -1,0 +1,124 @@
+//! Transfer functions between encoded (sRGB or gamma) values and linear light.
+//!
+//! All maths in relight happens in linear light (DESIGN §1). Inputs are decoded
+//! with the exact sRGB curve by default; [`Transfer::Gamma`] reproduces the
+//! paper's plain power curve (`--gamma 2.2`).
+
+/// How 8/16-bit values map to linear light.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Transfer {
+    /// The IEC 61966-2-1 sRGB curve (linear toe, 2.4 power).
+    Srgb,
+    /// A pure power curve `linear = encoded^gamma`.
+    Gamma(f32),
+}
+
+impl Default for Transfer {
+    fn default() -> Self {
+        Transfer::Srgb
+    }
+}
+
+impl Transfer {
+    /// Encoded value in [0,1] to linear light.
+    #[inline]
+    #[must_use]
+    pub fn to_linear(self, v: f32) -> f32 {
+        match self {
+            Transfer::Srgb => {
+                if v <= 0.04045 {
+                    v / 12.92
+                } else {
+                    ((v + 0.055) / 1.055).powf(2.4)
+                }
+            }
+            Transfer::Gamma(g) => v.max(0.0).powf(g),
+        }
+    }
+
+    /// Linear light to an encoded value; input is clamped to [0,1].
+    #[inline]
+    #[must_use]
+    pub fn from_linear(self, v: f32) -> f32 {
+        let v = v.clamp(0.0, 1.0);
+        match self {
+            Transfer::Srgb => {
+                if v <= 0.003_130_8 {
+                    v * 12.92
+                } else {
+                    1.055 * v.powf(1.0 / 2.4) - 0.055
+                }
+            }
+            Transfer::Gamma(g) => v.powf(1.0 / g),
+        }
+    }
+
+    /// Lookup table from each 8-bit code to linear light.
+    #[must_use]
+    pub fn lut_u8(self) -> Vec<f32> {
+        (0..256).map(|i| self.to_linear(i as f32 / 255.0)).collect()
+    }
+
+    /// Lookup table from each 16-bit code to linear light.
+    #[must_use]
+    pub fn lut_u16(self) -> Vec<f32> {
+        (0..65536)
+            .map(|i| self.to_linear(i as f32 / 65535.0))
+            .collect()
+    }
+}
+
+/// Rec. 709 / sRGB luminance of linear RGB.
+#[inline]
+#[must_use]
+pub fn luminance(c: [f32; 3]) -> f32 {
+    0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
+}
+
+/// Linear value to an 8-bit code with the given transfer, rounded.
+#[inline]
+#[must_use]
+pub fn encode_u8(t: Transfer, v: f32) -> u8 {
+    (t.from_linear(v) * 255.0 + 0.5) as u8
+}
+
+/// Linear value to a 16-bit code with the given transfer, rounded.
+#[inline]
+#[must_use]
+pub fn encode_u16(t: Transfer, v: f32) -> u16 {
+    (t.from_linear(v) * 65535.0 + 0.5) as u16
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn srgb_known_values() {
+        let t = Transfer::Srgb;
+        assert!((t.to_linear(0.5) - 0.214_041).abs() < 1e-5);
+        assert_eq!(t.to_linear(0.0), 0.0);
+        assert!((t.to_linear(1.0) - 1.0).abs() < 1e-6);
+        assert!((Transfer::Gamma(2.2).to_linear(0.5) - 0.5f32.powf(2.2)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn u8_round_trip_is_exact() {
+        for t in [Transfer::Srgb, Transfer::Gamma(2.2)] {
+            let lut = t.lut_u8();
+            for (i, &v) in lut.iter().enumerate() {
+                assert_eq!(encode_u8(t, v) as usize, i);
+            }
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn round_trip(v in 0.0f32..=1.0) {
+            for t in [Transfer::Srgb, Transfer::Gamma(2.2)] {
+                prop_assert!((t.to_linear(t.from_linear(v)) - v).abs() < 1e-4);
+            }
+        }
+    }
+}

@@ -1,0 +1,396 @@
+//! Decoding image and mask files into pixels the pipeline can use.
+//!
+//! Formats: PNG, JPEG, TIFF, WebP (8/16-bit) and OpenEXR (float, linear). EXIF
+//! orientation is applied. Decoder limits refuse decompression bombs before any
+//! pixel is allocated. The original pixels are kept in a [`Raster`] so the final
+//! composite can copy every pixel outside the mask byte for byte.
+
+use std::path::{Path, PathBuf};
+
+use image::{DynamicImage, ImageBuffer, ImageDecoder, ImageError, ImageReader};
+
+use crate::buffer::{Plane, Rect, Rgb};
+use crate::color::Transfer;
+use crate::error::{Error, Result};
+
+/// Limits applied to every decode (DESIGN §7: no decompression bombs).
+#[derive(Clone, Copy, Debug)]
+pub struct Limits {
+    /// Largest accepted width or height, in pixels.
+    pub max_side: u32,
+    /// Largest allocation the decoder may make, in bytes.
+    pub max_alloc: u64,
+}
+
+impl Default for Limits {
+    /// 30 000 px per side and 2 GiB: a 100 MP 16-bit RGBA image still opens.
+    fn default() -> Self {
+        Self {
+            max_side: 30_000,
+            max_alloc: 2 << 30,
+        }
+    }
+}
+
+/// Decoded pixels in their stored precision; L and LA are widened to RGB and RGBA.
+#[derive(Clone, Debug)]
+pub enum Raster {
+    Rgb8(image::RgbImage),
+    Rgba8(image::RgbaImage),
+    Rgb16(ImageBuffer<image::Rgb<u16>, Vec<u16>>),
+    Rgba16(ImageBuffer<image::Rgba<u16>, Vec<u16>>),
+    /// Linear float (from EXR).
+    Rgb32F(image::Rgb32FImage),
+    /// Linear float with alpha (from EXR).
+    Rgba32F(image::Rgba32FImage),
+}
+
+impl Raster {
+    /// Width in pixels.
+    #[must_use]
+    pub fn width(&self) -> usize {
+        match self {
+            Raster::Rgb8(i) => i.width() as usize,
+            Raster::Rgba8(i) => i.width() as usize,
+            Raster::Rgb16(i) => i.width() as usize,
+            Raster::Rgba16(i) => i.width() as usize,
+            Raster::Rgb32F(i) => i.width() as usize,
+            Raster::Rgba32F(i) => i.width() as usize,
+        }
+    }
+
+    /// Height in pixels.
+    #[must_use]
+    pub fn height(&self) -> usize {
+        match self {
+            Raster::Rgb8(i) => i.height() as usize,
+            Raster::Rgba8(i) => i.height() as usize,
+            Raster::Rgb16(i) => i.height() as usize,
+            Raster::Rgba16(i) => i.height() as usize,
+            Raster::Rgb32F(i) => i.height() as usize,
+            Raster::Rgba32F(i) => i.height() as usize,
+        }
+    }
+
+    /// True for float (already linear) pixels.
+    #[must_use]
+    pub fn is_float(&self) -> bool {
+        matches!(self, Raster::Rgb32F(_) | Raster::Rgba32F(_))
+    }
+
+    /// Bits per channel as stored: 8, 16 or 32.
+    #[must_use]
+    pub fn bit_depth(&self) -> u8 {
+        match self {
+            Raster::Rgb8(_) | Raster::Rgba8(_) => 8,
+            Raster::Rgb16(_) | Raster::Rgba16(_) => 16,
+            Raster::Rgb32F(_) | Raster::Rgba32F(_) => 32,
+        }
+    }
+
+    /// Whole image as linear RGB.
+    #[must_use]
+    pub fn to_linear(&self, transfer: Transfer) -> Rgb {
+        self.linear_region(
+            Rect {
+                x: 0,
+                y: 0,
+                width: self.width(),
+                height: self.height(),
+            },
+            transfer,
+        )
+    }
+
+    /// The pixels of `rect` as linear RGB (alpha ignored). `rect` must lie inside the image.
+    #[must_use]
+    pub fn linear_region(&self, rect: Rect, transfer: Transfer) -> Rgb {
+        use rayon::prelude::*;
+        let w = rect.width;
+        let mut out = Rgb::filled(rect.width, rect.height, [0.0; 3]);
+        let lut8 = matches!(self, Raster::Rgb8(_) | Raster::Rgba8(_)).then(|| transfer.lut_u8());
+        let lut16 =
+            matches!(self, Raster::Rgb16(_) | Raster::Rgba16(_)).then(|| transfer.lut_u16());
+        out.data
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(row, dst)| {
+                let y = (rect.y + row) as u32;
+                for (i, px) in dst.iter_mut().enumerate() {
+                    let x = (rect.x + i) as u32;
+                    *px = match self {
+                        Raster::Rgb8(im) => lut_px(im.get_pixel(x, y).0, lut8.as_deref()),
+                        Raster::Rgba8(im) => {
+                            let p = im.get_pixel(x, y).0;
+                            lut_px([p[0], p[1], p[2]], lut8.as_deref())
+                        }
+                        Raster::Rgb16(im) => lut_px(im.get_pixel(x, y).0, lut16.as_deref()),
+                        Raster::Rgba16(im) => {
+                            let p = im.get_pixel(x, y).0;
+                            lut_px([p[0], p[1], p[2]], lut16.as_deref())
+                        }
+                        Raster::Rgb32F(im) => im.get_pixel(x, y).0,
+                        Raster::Rgba32F(im) => {
+                            let p = im.get_pixel(x, y).0;
+                            [p[0], p[1], p[2]]
+                        }
+                    };
+                }
+            });
+        out
+    }
+
+    /// The alpha channel in [0,1], if the image has one.
+    #[must_use]
+    pub fn alpha(&self) -> Option<Plane> {
+        let (w, h) = (self.width(), self.height());
+        let data: Vec<f32> = match self {
+            Raster::Rgba8(im) => im.pixels().map(|p| f32::from(p.0[3]) / 255.0).collect(),
+            Raster::Rgba16(im) => im.pixels().map(|p| f32::from(p.0[3]) / 65535.0).collect(),
+            Raster::Rgba32F(im) => im.pixels().map(|p| p.0[3].clamp(0.0, 1.0)).collect(),
+            _ => return None,
+        };
+        Plane::from_vec(w, h, data)
+    }
+}
+
+#[inline]
+fn lut_px<T: Copy + Into<usize>>(p: [T; 3], lut: Option<&[f32]>) -> [f32; 3] {
+    match lut {
+        Some(l) => [l[p[0].into()], l[p[1].into()], l[p[2].into()]],
+        None => [0.0; 3],
+    }
+}
+
+/// Opens and decodes `path` with `limits`, applying EXIF orientation.
+pub fn decode_image(path: &Path, limits: Limits) -> Result<DynamicImage> {
+    let reader = ImageReader::open(path)
+        .map_err(|source| Error::Read {
+            path: path.to_owned(),
+            source,
+        })?
+        .with_guessed_format()
+        .map_err(|source| Error::Read {
+            path: path.to_owned(),
+            source,
+        })?;
+    let mut reader = reader;
+    let mut l = image::Limits::default();
+    l.max_image_width = Some(limits.max_side);
+    l.max_image_height = Some(limits.max_side);
+    l.max_alloc = Some(limits.max_alloc);
+    reader.limits(l);
+    let mut decoder = reader.into_decoder().map_err(|e| image_error(path, e))?;
+    let (w, h) = decoder.dimensions();
+    if w == 0 || h == 0 {
+        return Err(Error::Empty {
+            path: path.to_owned(),
+            width: w,
+            height: h,
+        });
+    }
+    let orientation = decoder
+        .orientation()
+        .unwrap_or(image::metadata::Orientation::NoTransforms);
+    let mut img = DynamicImage::from_decoder(decoder).map_err(|e| image_error(path, e))?;
+    img.apply_orientation(orientation);
+    Ok(img)
+}
+
+fn image_error(path: &Path, e: ImageError) -> Error {
+    let path = path.to_owned();
+    match e {
+        ImageError::Limits(l) => Error::TooLarge {
+            path,
+            reason: l.to_string(),
+        },
+        ImageError::IoError(source) => {
+            if source.kind() == std::io::ErrorKind::UnexpectedEof {
+                Error::Decode {
+                    path,
+                    reason: "truncated file".into(),
+                }
+            } else {
+                Error::Read { path, source }
+            }
+        }
+        ImageError::Unsupported(u) => Error::Decode {
+            path,
+            reason: format!("unsupported: {u}"),
+        },
+        other => Error::Decode {
+            path,
+            reason: other.to_string(),
+        },
+    }
+}
+
+/// Decodes a colour image into a [`Raster`], refusing NaN, infinite or negative floats.
+pub fn load_raster(path: &Path, limits: Limits) -> Result<Raster> {
+    let img = decode_image(path, limits)?;
+    let has_alpha = img.color().has_alpha();
+    let raster = match img {
+        DynamicImage::ImageRgb8(i) => Raster::Rgb8(i),
+        DynamicImage::ImageRgba8(i) => Raster::Rgba8(i),
+        DynamicImage::ImageRgb16(i) => Raster::Rgb16(i),
+        DynamicImage::ImageRgba16(i) => Raster::Rgba16(i),
+        DynamicImage::ImageRgb32F(i) => Raster::Rgb32F(i),
+        DynamicImage::ImageRgba32F(i) => Raster::Rgba32F(i),
+        DynamicImage::ImageLuma16(_) | DynamicImage::ImageLumaA16(_) => {
+            if has_alpha {
+                Raster::Rgba16(img.to_rgba16())
+            } else {
+                Raster::Rgb16(img.to_rgb16())
+            }
+        }
+        other => {
+            if has_alpha {
+                Raster::Rgba8(other.to_rgba8())
+            } else {
+                Raster::Rgb8(other.to_rgb8())
+            }
+        }
+    };
+    if let Raster::Rgb32F(i) = &raster {
+        check_floats(path, i.as_raw())?;
+    }
+    if let Raster::Rgba32F(i) = &raster {
+        check_floats(path, i.as_raw())?;
+    }
+    Ok(raster)
+}
+
+fn check_floats(path: &Path, data: &[f32]) -> Result<()> {
+    let bad = data.iter().filter(|v| !v.is_finite()).count();
+    if bad > 0 {
+        return Err(Error::BadPixels {
+            path: path.to_owned(),
+            reason: format!("{bad} NaN or infinite values"),
+        });
+    }
+    let neg = data.iter().filter(|&&v| v < 0.0).count();
+    if neg > 0 {
+        return Err(Error::BadPixels {
+            path: path.to_owned(),
+            reason: format!("{neg} negative values"),
+        });
+    }
+    Ok(())
+}
+
+/// Decodes a mask into [0,1].
+///
+/// Rule: if the file has an alpha channel that varies (it carries the shape),
+/// the alpha is the mask; otherwise the luminance of the colour channels is.
+/// L, LA, RGB, RGBA, 8/16-bit and float files are accepted.
+pub fn load_mask(path: &Path, limits: Limits) -> Result<Plane> {
+    let img = decode_image(path, limits)?;
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    if let DynamicImage::ImageRgb32F(_) | DynamicImage::ImageRgba32F(_) = img {
+        check_floats(path, img.to_rgba32f().as_raw())?;
+    }
+    let rgba = img.to_rgba32f();
+    let alpha_varies = img.color().has_alpha() && {
+        let first = rgba.as_raw()[3];
+        rgba.pixels().any(|p| (p.0[3] - first).abs() > 1e-6)
+    };
+    let data: Vec<f32> = if alpha_varies {
+        rgba.pixels().map(|p| p.0[3].clamp(0.0, 1.0)).collect()
+    } else {
+        rgba.pixels()
+            .map(|p| (0.2126 * p.0[0] + 0.7152 * p.0[1] + 0.0722 * p.0[2]).clamp(0.0, 1.0))
+            .collect()
+    };
+    Plane::from_vec(w, h, data).ok_or_else(|| Error::Decode {
+        path: path.to_owned(),
+        reason: "mask size".into(),
+    })
+}
+
+/// Checks a mask against the image it cuts out: same size, not empty, not full.
+///
+/// "Empty" means no pixel above 1/255; "full" means no pixel below 1 - 1/255.
+pub fn check_mask(mask: &Plane, width: usize, height: usize, path: &Path) -> Result<()> {
+    if (mask.width, mask.height) != (width, height) {
+        return Err(Error::MaskSize {
+            path: path.to_owned(),
+            mask_w: mask.width,
+            mask_h: mask.height,
+            image_w: width,
+            image_h: height,
+        });
+    }
+    let t = 1.0 / 255.0;
+    if !mask.data.iter().any(|&a| a > t) {
+        return Err(Error::EmptyMask {
+            path: path.to_owned(),
+        });
+    }
+    if !mask.data.iter().any(|&a| a < 1.0 - t) {
+        return Err(Error::FullMask {
+            path: path.to_owned(),
+        });
+    }
+    Ok(())
+}
+
+/// The file in `dir` whose stem is `stem` and whose extension is an image format, if any.
+#[must_use]
+pub fn find_image(dir: &Path, stem: &str) -> Option<PathBuf> {
+    const EXTS: [&str; 8] = ["png", "jpg", "jpeg", "tif", "tiff", "webp", "exr", "PNG"];
+    EXTS.iter()
+        .map(|e| dir.join(format!("{stem}.{e}")))
+        .find(|p| p.is_file())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mask_rule_alpha_or_luminance() {
+        let dir = tempfile::tempdir().unwrap();
+        // RGBA whose alpha carries the shape.
+        let mut im = image::RgbaImage::new(4, 2);
+        im.put_pixel(1, 1, image::Rgba([0, 0, 0, 255]));
+        let p = dir.path().join("a.png");
+        im.save(&p).unwrap();
+        let m = load_mask(&p, Limits::default()).unwrap();
+        assert_eq!(m.get(1, 1), 1.0);
+        assert_eq!(m.get(0, 0), 0.0);
+        // RGBA with constant alpha: the luminance is the mask.
+        let mut im = image::RgbaImage::from_pixel(4, 2, image::Rgba([0, 0, 0, 255]));
+        im.put_pixel(2, 0, image::Rgba([255, 255, 255, 255]));
+        im.save(&p).unwrap();
+        let m = load_mask(&p, Limits::default()).unwrap();
+        assert!((m.get(2, 0) - 1.0).abs() < 1e-6);
+        assert_eq!(m.get(1, 1), 0.0);
+        // 16-bit grey.
+        let im = ImageBuffer::<image::Luma<u16>, _>::from_pixel(3, 3, image::Luma([32768u16]));
+        let p16 = dir.path().join("b.png");
+        im.save(&p16).unwrap();
+        let m = load_mask(&p16, Limits::default()).unwrap();
+        assert!((m.get(0, 0) - 0.5).abs() < 1e-3);
+    }
+
+    #[test]
+    fn check_mask_cases() {
+        let p = Path::new("m.png");
+        let mut m = Plane::filled(3, 3, 0.0);
+        assert!(matches!(
+            check_mask(&m, 3, 3, p),
+            Err(Error::EmptyMask { .. })
+        ));
+        m.set(0, 0, 1.0);
+        assert!(check_mask(&m, 3, 3, p).is_ok());
+        assert!(matches!(
+            check_mask(&m, 4, 3, p),
+            Err(Error::MaskSize { .. })
+        ));
+        let full = Plane::filled(3, 3, 1.0);
+        assert!(matches!(
+            check_mask(&full, 3, 3, p),
+            Err(Error::FullMask { .. })
+        ));
+    }
+}

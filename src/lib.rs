@@ -1,0 +1,22 @@
+//! relight: illumination-aware compositing by intrinsic harmonization
+//! (Careaga, Miangoleh, Aksoy, SIGGRAPH Asia 2023).
+//!
+//! The pipeline splits images into albedo and shading ([`intrinsic`]), fits a
+//! directional + ambient light to the background ([`light`]), renders Lambertian
+//! shading for the object ([`shading`]), refines it ([`reshade`]), matches the
+//! object's albedo colours ([`harmonize`]) and recombines at full resolution
+//! ([`compose`], [`output`]). [`pipeline`] runs the stages in order; the CLI and
+//! the editor are thin front ends over it.
+
+pub mod buffer;
+pub mod color;
+pub mod decode;
+pub mod depth;
+pub mod error;
+pub mod filter;
+pub mod intrinsic;
+pub mod normals;
+pub mod poisson;
+pub mod resample;
+
+pub use error::{Error, Result};
