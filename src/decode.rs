@@ -7,11 +7,11 @@
 
 use std::path::{Path, PathBuf};
 
-use image::{DynamicImage, ImageBuffer, ImageDecoder, ImageError, ImageReader};
+use image::{DynamicImage, ImageDecoder, ImageError, ImageReader};
 
-use crate::buffer::{Plane, Rect, Rgb};
-use crate::color::Transfer;
+use crate::buffer::Plane;
 use crate::error::{Error, Result};
+pub use crate::raster::Raster;
 
 /// Limits applied to every decode (DESIGN §7: no decompression bombs).
 #[derive(Clone, Copy, Debug)]
@@ -29,136 +29,6 @@ impl Default for Limits {
             max_side: 30_000,
             max_alloc: 2 << 30,
         }
-    }
-}
-
-/// Decoded pixels in their stored precision; L and LA are widened to RGB and RGBA.
-#[derive(Clone, Debug)]
-pub enum Raster {
-    Rgb8(image::RgbImage),
-    Rgba8(image::RgbaImage),
-    Rgb16(ImageBuffer<image::Rgb<u16>, Vec<u16>>),
-    Rgba16(ImageBuffer<image::Rgba<u16>, Vec<u16>>),
-    /// Linear float (from EXR).
-    Rgb32F(image::Rgb32FImage),
-    /// Linear float with alpha (from EXR).
-    Rgba32F(image::Rgba32FImage),
-}
-
-impl Raster {
-    /// Width in pixels.
-    #[must_use]
-    pub fn width(&self) -> usize {
-        match self {
-            Raster::Rgb8(i) => i.width() as usize,
-            Raster::Rgba8(i) => i.width() as usize,
-            Raster::Rgb16(i) => i.width() as usize,
-            Raster::Rgba16(i) => i.width() as usize,
-            Raster::Rgb32F(i) => i.width() as usize,
-            Raster::Rgba32F(i) => i.width() as usize,
-        }
-    }
-
-    /// Height in pixels.
-    #[must_use]
-    pub fn height(&self) -> usize {
-        match self {
-            Raster::Rgb8(i) => i.height() as usize,
-            Raster::Rgba8(i) => i.height() as usize,
-            Raster::Rgb16(i) => i.height() as usize,
-            Raster::Rgba16(i) => i.height() as usize,
-            Raster::Rgb32F(i) => i.height() as usize,
-            Raster::Rgba32F(i) => i.height() as usize,
-        }
-    }
-
-    /// True for float (already linear) pixels.
-    #[must_use]
-    pub fn is_float(&self) -> bool {
-        matches!(self, Raster::Rgb32F(_) | Raster::Rgba32F(_))
-    }
-
-    /// Bits per channel as stored: 8, 16 or 32.
-    #[must_use]
-    pub fn bit_depth(&self) -> u8 {
-        match self {
-            Raster::Rgb8(_) | Raster::Rgba8(_) => 8,
-            Raster::Rgb16(_) | Raster::Rgba16(_) => 16,
-            Raster::Rgb32F(_) | Raster::Rgba32F(_) => 32,
-        }
-    }
-
-    /// Whole image as linear RGB.
-    #[must_use]
-    pub fn to_linear(&self, transfer: Transfer) -> Rgb {
-        self.linear_region(
-            Rect {
-                x: 0,
-                y: 0,
-                width: self.width(),
-                height: self.height(),
-            },
-            transfer,
-        )
-    }
-
-    /// The pixels of `rect` as linear RGB (alpha ignored). `rect` must lie inside the image.
-    #[must_use]
-    pub fn linear_region(&self, rect: Rect, transfer: Transfer) -> Rgb {
-        use rayon::prelude::*;
-        let w = rect.width;
-        let mut out = Rgb::filled(rect.width, rect.height, [0.0; 3]);
-        let lut8 = matches!(self, Raster::Rgb8(_) | Raster::Rgba8(_)).then(|| transfer.lut_u8());
-        let lut16 =
-            matches!(self, Raster::Rgb16(_) | Raster::Rgba16(_)).then(|| transfer.lut_u16());
-        out.data
-            .par_chunks_mut(w)
-            .enumerate()
-            .for_each(|(row, dst)| {
-                let y = (rect.y + row) as u32;
-                for (i, px) in dst.iter_mut().enumerate() {
-                    let x = (rect.x + i) as u32;
-                    *px = match self {
-                        Raster::Rgb8(im) => lut_px(im.get_pixel(x, y).0, lut8.as_deref()),
-                        Raster::Rgba8(im) => {
-                            let p = im.get_pixel(x, y).0;
-                            lut_px([p[0], p[1], p[2]], lut8.as_deref())
-                        }
-                        Raster::Rgb16(im) => lut_px(im.get_pixel(x, y).0, lut16.as_deref()),
-                        Raster::Rgba16(im) => {
-                            let p = im.get_pixel(x, y).0;
-                            lut_px([p[0], p[1], p[2]], lut16.as_deref())
-                        }
-                        Raster::Rgb32F(im) => im.get_pixel(x, y).0,
-                        Raster::Rgba32F(im) => {
-                            let p = im.get_pixel(x, y).0;
-                            [p[0], p[1], p[2]]
-                        }
-                    };
-                }
-            });
-        out
-    }
-
-    /// The alpha channel in [0,1], if the image has one.
-    #[must_use]
-    pub fn alpha(&self) -> Option<Plane> {
-        let (w, h) = (self.width(), self.height());
-        let data: Vec<f32> = match self {
-            Raster::Rgba8(im) => im.pixels().map(|p| f32::from(p.0[3]) / 255.0).collect(),
-            Raster::Rgba16(im) => im.pixels().map(|p| f32::from(p.0[3]) / 65535.0).collect(),
-            Raster::Rgba32F(im) => im.pixels().map(|p| p.0[3].clamp(0.0, 1.0)).collect(),
-            _ => return None,
-        };
-        Plane::from_vec(w, h, data)
-    }
-}
-
-#[inline]
-fn lut_px<T: Copy + Into<usize>>(p: [T; 3], lut: Option<&[f32]>) -> [f32; 3] {
-    match lut {
-        Some(l) => [l[p[0].into()], l[p[1].into()], l[p[2].into()]],
-        None => [0.0; 3],
     }
 }
 
@@ -346,6 +216,7 @@ pub fn find_image(dir: &Path, stem: &str) -> Option<PathBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use image::ImageBuffer;
 
     #[test]
     fn mask_rule_alpha_or_luminance() {

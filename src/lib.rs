@@ -10,13 +10,23 @@
 
 pub mod buffer;
 pub mod color;
+pub mod compose;
 pub mod decode;
 pub mod depth;
 pub mod error;
+pub mod export;
 pub mod filter;
+pub mod harmonize;
 pub mod intrinsic;
+pub mod light;
 pub mod normals;
+pub mod output;
+pub mod pipeline;
 pub mod poisson;
+pub mod raster;
 pub mod resample;
+pub mod reshade;
+pub mod shading;
+pub mod synthetic;
 
 pub use error::{Error, Result};

@@ -1,0 +1,271 @@
+//! Flags of every subcommand, with their help texts.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+use glam::Vec3;
+
+/// relight: place an object from one photo into another and relight it to match.
+///
+/// Splits the images into albedo and shading, fits a directional + ambient
+/// light to the background, renders the object's shading under that light,
+/// matches its colours, and writes the composite at full resolution.
+#[derive(Debug, Parser)]
+#[command(name = "relight", version, propagate_version = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    /// Print the stages used, the fitted light and timings to stderr.
+    #[arg(long, short, global = true)]
+    pub verbose: bool,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Harmonize an already pasted composite (single, or a batch folder).
+    Harmonize(HarmonizeArgs),
+    /// Paste an object onto a background, then harmonize it.
+    Compose(ComposeArgs),
+    /// Estimate the light (direction, strength, ambient) of a photo.
+    EstimateLight(EstimateLightArgs),
+}
+
+/// Settings shared by the commands that decode photos.
+#[derive(Debug, Args, Clone, Copy)]
+pub struct CommonArgs {
+    /// Long side in pixels of the working resolution of the object crop; the
+    /// output is always written at the input's full resolution.
+    #[arg(long, value_name = "N", default_value_t = 1024, value_parser = clap::value_parser!(u32).range(32..=8192))]
+    pub max_size: u32,
+    /// Decode 8/16-bit inputs with a pure power curve of this exponent (the
+    /// paper used 2.2) instead of the exact sRGB curve.
+    #[arg(long, value_name = "G", value_parser = parse_gamma)]
+    pub gamma: Option<f32>,
+}
+
+/// Manual light settings that replace the estimate.
+#[derive(Debug, Args, Clone, Copy)]
+pub struct LightArgs {
+    /// Light vector l = direction * strength in camera space (x right, y up,
+    /// z toward the viewer), replacing the estimated one.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub light: Option<Vec3>,
+    /// Directional strength |l|: rescales the estimated or given light vector.
+    #[arg(long, value_name = "S", value_parser = parse_non_negative)]
+    pub strength: Option<f32>,
+    /// Ambient term c >= 0, replacing the estimated one.
+    #[arg(long, value_name = "C", value_parser = parse_non_negative)]
+    pub ambient: Option<f32>,
+}
+
+/// Albedo harmonization settings.
+#[derive(Debug, Args, Clone, Copy)]
+pub struct AlbedoArgs {
+    /// How far (0..1) the object's albedo colour statistics move toward the
+    /// background's (white balance, tone curve, exposure, saturation).
+    #[arg(long, value_name = "K", default_value_t = 0.5, value_parser = parse_unit)]
+    pub albedo_strength: f32,
+    /// Leave the object's albedo unchanged (relight only).
+    #[arg(long)]
+    pub no_albedo: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct HarmonizeArgs {
+    /// Background photo used to estimate the light (need not be aligned with the composite).
+    #[arg(
+        long,
+        value_name = "BG",
+        required_unless_present = "input_dir",
+        conflicts_with = "input_dir"
+    )]
+    pub bg: Option<PathBuf>,
+    /// The naive composite (object pasted onto the background).
+    #[arg(
+        long,
+        value_name = "C",
+        required_unless_present = "input_dir",
+        conflicts_with = "input_dir"
+    )]
+    pub composite: Option<PathBuf>,
+    /// Mask of the pasted object, same size as the composite (L, LA, RGB, RGBA; 8 or 16-bit).
+    #[arg(
+        long,
+        value_name = "M",
+        required_unless_present = "input_dir",
+        conflicts_with = "input_dir"
+    )]
+    pub mask: Option<PathBuf>,
+    /// Output image (.png keeps the composite's bit depth; .tif, .jpg, .webp, .exr).
+    #[arg(
+        long,
+        value_name = "OUT.png",
+        required_unless_present = "input_dir",
+        conflicts_with = "input_dir"
+    )]
+    pub out: Option<PathBuf>,
+    /// Batch mode: every subfolder holding bg.*, composite.* and mask.* is harmonized.
+    #[arg(long, value_name = "D", requires = "output_dir")]
+    pub input_dir: Option<PathBuf>,
+    /// Batch mode: writes <name>.png and <name>.light.json per subfolder.
+    #[arg(long, value_name = "O", requires = "input_dir")]
+    pub output_dir: Option<PathBuf>,
+    /// Write the light used as {"direction":[x,y,z],"strength":s,"ambient":c}.
+    #[arg(long, value_name = "L.json", conflicts_with = "input_dir")]
+    pub light_json: Option<PathBuf>,
+    /// Write every intermediate layer (16-bit PNG, linear EXR, JSON) into this folder.
+    #[arg(long, value_name = "DIR", conflicts_with = "input_dir")]
+    pub layers: Option<PathBuf>,
+    #[command(flatten)]
+    pub light: LightArgs,
+    #[command(flatten)]
+    pub albedo: AlbedoArgs,
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct ComposeArgs {
+    /// Background photo the object is placed on.
+    #[arg(long, value_name = "BG")]
+    pub bg: PathBuf,
+    /// Object photo; its alpha channel is the cut-out unless --mask is given.
+    #[arg(long, value_name = "FG")]
+    pub fg: PathBuf,
+    /// Mask of the object in the object photo (same size as FG).
+    #[arg(long, value_name = "M")]
+    pub mask: Option<PathBuf>,
+    /// Centre of the object in background pixels (x right, y down).
+    /// Default: centred, resting in the lower part of the frame.
+    #[arg(long, value_name = "X,Y", value_parser = parse_vec2, allow_hyphen_values = true)]
+    pub at: Option<[f32; 2]>,
+    /// Size factor applied to the object photo. Default: the object fills at
+    /// most half the background's height and width.
+    #[arg(long, value_name = "S", value_parser = parse_positive)]
+    pub scale: Option<f32>,
+    /// Output image.
+    #[arg(long, value_name = "OUT.png")]
+    pub out: PathBuf,
+    /// Write the light used as JSON.
+    #[arg(long, value_name = "L.json")]
+    pub light_json: Option<PathBuf>,
+    /// Write every intermediate layer into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub layers: Option<PathBuf>,
+    #[command(flatten)]
+    pub light: LightArgs,
+    #[command(flatten)]
+    pub albedo: AlbedoArgs,
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct EstimateLightArgs {
+    /// Photo whose light is estimated.
+    #[arg(long, value_name = "BG")]
+    pub image: PathBuf,
+    /// Normals to use instead of the built-in estimate: a PNG storing
+    /// (n + 1) / 2 linearly, same size as the image.
+    #[arg(long, value_name = "N.png")]
+    pub normals: Option<PathBuf>,
+    /// Print the light as JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Decode with a pure power curve of this exponent instead of sRGB.
+    #[arg(long, value_name = "G", value_parser = parse_gamma)]
+    pub gamma: Option<f32>,
+}
+
+fn parse_floats<const N: usize>(s: &str) -> Result<[f32; N], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != N {
+        return Err(format!("expected {N} comma-separated numbers, got '{s}'"));
+    }
+    let mut out = [0.0; N];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = p
+            .parse::<f32>()
+            .map_err(|_| format!("'{p}' is not a number"))?;
+        if !o.is_finite() {
+            return Err(format!("'{p}' is not finite"));
+        }
+    }
+    Ok(out)
+}
+
+fn parse_vec3(s: &str) -> Result<Vec3, String> {
+    parse_floats::<3>(s).map(Vec3::from_array)
+}
+
+fn parse_vec2(s: &str) -> Result<[f32; 2], String> {
+    parse_floats::<2>(s)
+}
+
+fn parse_number(s: &str) -> Result<f32, String> {
+    let v: f32 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a number"))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("'{s}' is not finite"))
+    }
+}
+
+fn parse_non_negative(s: &str) -> Result<f32, String> {
+    let v = parse_number(s)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be >= 0"))
+    }
+}
+
+fn parse_positive(s: &str) -> Result<f32, String> {
+    let v = parse_number(s)?;
+    if v > 0.0 && v <= 100.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be in (0, 100]"))
+    }
+}
+
+fn parse_unit(s: &str) -> Result<f32, String> {
+    let v = parse_number(s)?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be in [0, 1]"))
+    }
+}
+
+fn parse_gamma(s: &str) -> Result<f32, String> {
+    let v = parse_number(s)?;
+    if (0.2..=5.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("gamma {v} must be in [0.2, 5]"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn cli_is_well_formed() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn parsers() {
+        assert_eq!(parse_vec3("1, -2,3").unwrap(), Vec3::new(1.0, -2.0, 3.0));
+        assert!(parse_vec3("1,2").is_err());
+        assert!(parse_vec3("1,nan,2").is_err());
+        assert!(parse_gamma("9").is_err());
+        assert!(parse_non_negative("-1").is_err());
+    }
+}

@@ -1,0 +1,501 @@
+//! What each subcommand does, over the pipeline library.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use glam::Vec3;
+use relight::color::Transfer;
+use relight::compose::{paste, Placement};
+use relight::decode::{check_mask, find_image, load_mask, load_raster, Limits};
+use relight::export::{check_not_input, output_format, save_json, save_raster};
+use relight::pipeline::{
+    analyse_scene, harmonize, AlbedoMode, Harmonization, LightOverride, Options, Stages,
+};
+use relight::raster::Raster;
+use relight::Error;
+
+use super::args::{
+    AlbedoArgs, Cli, Command, CommonArgs, ComposeArgs, EstimateLightArgs, HarmonizeArgs, LightArgs,
+};
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    let verbose = cli.verbose;
+    match cli.command {
+        None => {
+            usage();
+            Ok(())
+        }
+        Some(Command::Harmonize(a)) => harmonize_cmd(&a, verbose),
+        Some(Command::Compose(a)) => compose_cmd(&a, verbose),
+        Some(Command::EstimateLight(a)) => estimate_light_cmd(&a, verbose),
+    }
+}
+
+#[allow(clippy::print_stdout)]
+fn usage() {
+    println!(
+        "relight: illumination-aware compositing (intrinsic harmonization)\n\n\
+         usage:\n  \
+         relight harmonize --bg BG --composite C --mask M --out OUT.png [--light-json L.json] [--layers DIR]\n  \
+         relight harmonize --input-dir D --output-dir O\n  \
+         relight compose --bg BG --fg FG [--mask M] [--at X,Y] [--scale S] [--light X,Y,Z] [--ambient C] --out OUT.png\n  \
+         relight estimate-light --image BG [--normals N.png] [--json]\n\n\
+         The interactive editor is not built yet. Run `relight --help` or `relight <command> --help` for every flag."
+    );
+}
+
+fn transfer(gamma: Option<f32>) -> Transfer {
+    gamma.map_or(Transfer::Srgb, Transfer::Gamma)
+}
+
+fn options(common: &CommonArgs) -> Options {
+    Options {
+        max_size: common.max_size as usize,
+        transfer: transfer(common.gamma),
+        ..Options::default()
+    }
+}
+
+fn albedo_mode(a: &AlbedoArgs) -> AlbedoMode {
+    if a.no_albedo {
+        AlbedoMode::Off
+    } else {
+        AlbedoMode::Auto {
+            strength: a.albedo_strength,
+        }
+    }
+}
+
+/// The override from `--light`/`--ambient`; `--strength` rescales whichever light is used.
+fn light_override(l: &LightArgs) -> LightOverride {
+    LightOverride {
+        direction: l.light,
+        ambient: l.ambient,
+    }
+}
+
+fn apply_strength(
+    h: &mut Harmonization,
+    stages: &Stages,
+    l: &LightArgs,
+    object_mask: &relight::buffer::Plane,
+    composite: &Raster,
+    opts: &Options,
+) -> Result<()> {
+    if let Some(s) = l.strength {
+        h.light.direction = h.light.unit_direction() * s;
+        h.relit = relight::pipeline::relight(stages, &h.object, &h.light, h_albedo_mode(h))?;
+        h.composite = relight::pipeline::render_full(
+            composite,
+            object_mask,
+            &h.object,
+            &h.relit,
+            opts.transfer,
+        );
+    }
+    Ok(())
+}
+
+fn h_albedo_mode(h: &Harmonization) -> AlbedoMode {
+    AlbedoMode::Manual(h.relit.edit)
+}
+
+/// Checks an output path before any work: known format, existing folder, not an input.
+fn check_output(out: &Path, inputs: &[&Path]) -> Result<()> {
+    output_format(out)?;
+    let dir = out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(Error::Write {
+            path: out.to_owned(),
+            reason: "folder does not exist".into(),
+        }
+        .into());
+    }
+    check_not_input(out, inputs)?;
+    Ok(())
+}
+
+fn check_json_output(out: &Path, inputs: &[&Path]) -> Result<()> {
+    let dir = out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(Error::Write {
+            path: out.to_owned(),
+            reason: "folder does not exist".into(),
+        }
+        .into());
+    }
+    check_not_input(out, inputs)?;
+    Ok(())
+}
+
+struct Job<'a> {
+    bg: &'a Path,
+    composite: &'a Path,
+    mask: &'a Path,
+    out: &'a Path,
+    light_json: Option<&'a Path>,
+    layers: Option<&'a Path>,
+}
+
+fn harmonize_cmd(a: &HarmonizeArgs, verbose: bool) -> Result<()> {
+    let opts = options(&a.common);
+    if let (Some(input), Some(output)) = (&a.input_dir, &a.output_dir) {
+        return batch(input, output, a, &opts, verbose);
+    }
+    let (Some(bg), Some(composite), Some(mask), Some(out)) = (&a.bg, &a.composite, &a.mask, &a.out)
+    else {
+        bail!(
+            "harmonize needs --bg, --composite, --mask and --out (or --input-dir and --output-dir)"
+        );
+    };
+    let job = Job {
+        bg,
+        composite,
+        mask,
+        out,
+        light_json: a.light_json.as_deref(),
+        layers: a.layers.as_deref(),
+    };
+    run_job(&job, &a.light, &a.albedo, &opts, verbose)
+}
+
+fn run_job(
+    job: &Job<'_>,
+    light: &LightArgs,
+    albedo: &AlbedoArgs,
+    opts: &Options,
+    verbose: bool,
+) -> Result<()> {
+    let inputs = [job.bg, job.composite, job.mask];
+    check_output(job.out, &inputs)?;
+    if let Some(l) = job.light_json {
+        check_json_output(l, &inputs)?;
+    }
+    let t0 = Instant::now();
+    let bg = load_raster(job.bg, opts.limits)?;
+    let composite = load_raster(job.composite, opts.limits)?;
+    let mask = load_mask(job.mask, opts.limits)?;
+    check_mask(&mask, composite.width(), composite.height(), job.mask)?;
+    let t_decode = t0.elapsed();
+    let stages = Stages::default();
+    let mut h = harmonize(
+        &stages,
+        &bg,
+        &composite,
+        &mask,
+        light_override(light),
+        albedo_mode(albedo),
+        opts,
+    )?;
+    apply_strength(&mut h, &stages, light, &mask, &composite, opts)?;
+    let t_run = t0.elapsed();
+    finish(&h, &stages, job.out, job.light_json, job.layers, opts)?;
+    if verbose {
+        report(
+            &h,
+            &stages,
+            t_decode.as_secs_f64(),
+            t_run.as_secs_f64(),
+            t0.elapsed().as_secs_f64(),
+        );
+    }
+    Ok(())
+}
+
+fn finish(
+    h: &Harmonization,
+    stages: &Stages,
+    out: &Path,
+    light_json: Option<&Path>,
+    layers: Option<&Path>,
+    opts: &Options,
+) -> Result<()> {
+    for w in &h.scene.warnings {
+        eprintln!("relight: warning: {w}");
+    }
+    save_raster(&h.composite, out, opts.transfer)?;
+    if let Some(l) = light_json {
+        save_json(&h.light.to_json(), l)?;
+    }
+    if let Some(dir) = layers {
+        h.write_layers(dir, stages)?;
+    }
+    Ok(())
+}
+
+fn report(h: &Harmonization, stages: &Stages, decode_s: f64, run_s: f64, total_s: f64) {
+    let l = h.light.to_json();
+    eprintln!("stages: {stages:?}");
+    eprintln!(
+        "light: direction [{:.3}, {:.3}, {:.3}] strength {:.3} ambient {:.3}{}",
+        l.direction[0],
+        l.direction[1],
+        l.direction[2],
+        l.strength,
+        l.ambient,
+        h.scene
+            .fit
+            .map_or(String::from(" (default: fit failed)"), |f| format!(
+                " (fit over {} px, rms {:.4})",
+                f.valid_pixels, f.rms
+            ))
+    );
+    eprintln!("albedo edit: {:?}", h.relit.edit);
+    eprintln!(
+        "crop {}x{} at ({}, {}), working {}x{}",
+        h.object.rect.width,
+        h.object.rect.height,
+        h.object.rect.x,
+        h.object.rect.y,
+        h.object.image.width,
+        h.object.image.height
+    );
+    eprintln!(
+        "time: decode {decode_s:.3} s, pipeline {:.3} s, total with writing {total_s:.3} s",
+        run_s - decode_s
+    );
+}
+
+fn batch(
+    input: &Path,
+    output: &Path,
+    a: &HarmonizeArgs,
+    opts: &Options,
+    verbose: bool,
+) -> Result<()> {
+    let entries = std::fs::read_dir(input).map_err(|source| Error::Read {
+        path: input.to_owned(),
+        source,
+    })?;
+    let mut dirs: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.is_dir())
+        .collect();
+    dirs.sort();
+    if dirs.is_empty() {
+        bail!("no subfolders to harmonize: {}", input.display());
+    }
+    std::fs::create_dir_all(output).map_err(|e| Error::Write {
+        path: output.to_owned(),
+        reason: e.to_string(),
+    })?;
+    let mut failed = 0usize;
+    for dir in &dirs {
+        let name = dir
+            .file_name()
+            .map_or_else(|| "unnamed".into(), |n| n.to_string_lossy().into_owned());
+        let result = (|| -> Result<()> {
+            let find = |stem: &'static str| {
+                find_image(dir, stem).ok_or_else(|| Error::MissingInput {
+                    path: dir.join(stem),
+                    what: stem,
+                })
+            };
+            let (bg, composite, mask) = (find("bg")?, find("composite")?, find("mask")?);
+            let out = output.join(format!("{name}.png"));
+            let light_json = output.join(format!("{name}.light.json"));
+            let job = Job {
+                bg: &bg,
+                composite: &composite,
+                mask: &mask,
+                out: &out,
+                light_json: Some(&light_json),
+                layers: None,
+            };
+            run_job(&job, &a.light, &a.albedo, opts, verbose)
+        })();
+        match result {
+            Ok(()) => {
+                if verbose {
+                    eprintln!("relight: done: {}", dir.display());
+                }
+            }
+            Err(e) => {
+                failed += 1;
+                eprintln!("relight: {}", format!("{e:#}").replace('\n', " "));
+            }
+        }
+    }
+    if failed > 0 {
+        bail!(
+            "{failed} of {} folders failed: {}",
+            dirs.len(),
+            input.display()
+        );
+    }
+    Ok(())
+}
+
+fn compose_cmd(a: &ComposeArgs, verbose: bool) -> Result<()> {
+    let opts = options(&a.common);
+    let mut inputs: Vec<&Path> = vec![&a.bg, &a.fg];
+    if let Some(m) = &a.mask {
+        inputs.push(m);
+    }
+    check_output(&a.out, &inputs)?;
+    if let Some(l) = &a.light_json {
+        check_json_output(l, &inputs)?;
+    }
+    let t0 = Instant::now();
+    let bg = load_raster(&a.bg, opts.limits)?;
+    let fg = load_raster(&a.fg, opts.limits)?;
+    let fg_mask = match &a.mask {
+        Some(m) => {
+            let mask = load_mask(m, opts.limits)?;
+            check_mask_of_object(&mask, &fg, m)?;
+            mask
+        }
+        None => match fg.alpha() {
+            Some(alpha) if alpha.data.iter().any(|&v| v < 1.0 - 1.0 / 255.0) => {
+                check_mask_of_object(&alpha, &fg, &a.fg)?;
+                alpha
+            }
+            _ => return Err(Error::NoMask { path: a.fg.clone() }.into()),
+        },
+    };
+    let fg_linear = fg.to_linear(opts.transfer);
+    let d = Placement::default_for(bg.width(), bg.height(), fg.width(), fg.height());
+    let placement = Placement {
+        center: a.at.unwrap_or(d.center),
+        scale: a.scale.unwrap_or(d.scale),
+    };
+    let Some((composite, mask)) = paste(&bg, &fg_linear, &fg_mask, placement, opts.transfer) else {
+        bail!(
+            "the object at {:?} with scale {} lies wholly outside the {}x{} background: {}",
+            placement.center,
+            placement.scale,
+            bg.width(),
+            bg.height(),
+            a.bg.display()
+        );
+    };
+    check_mask(&mask, composite.width(), composite.height(), &a.fg)?;
+    let t_decode = t0.elapsed();
+    let stages = Stages::default();
+    let mut h = harmonize(
+        &stages,
+        &bg,
+        &composite,
+        &mask,
+        light_override(&a.light),
+        albedo_mode(&a.albedo),
+        &opts,
+    )?;
+    apply_strength(&mut h, &stages, &a.light, &mask, &composite, &opts)?;
+    let t_run = t0.elapsed();
+    finish(
+        &h,
+        &stages,
+        &a.out,
+        a.light_json.as_deref(),
+        a.layers.as_deref(),
+        &opts,
+    )?;
+    if verbose {
+        report(
+            &h,
+            &stages,
+            t_decode.as_secs_f64(),
+            t_run.as_secs_f64(),
+            t0.elapsed().as_secs_f64(),
+        );
+    }
+    Ok(())
+}
+
+/// The object's own mask must match the object photo and select something.
+fn check_mask_of_object(mask: &relight::buffer::Plane, fg: &Raster, path: &Path) -> Result<()> {
+    match check_mask(mask, fg.width(), fg.height(), path) {
+        // A mask selecting the whole object photo is fine: the object is a rectangle.
+        Ok(()) | Err(Error::FullMask { .. }) => Ok(()),
+        Err(e) => Err(e.into()),
+    }
+}
+
+#[allow(clippy::print_stdout)]
+fn estimate_light_cmd(a: &EstimateLightArgs, verbose: bool) -> Result<()> {
+    let opts = Options {
+        transfer: transfer(a.gamma),
+        ..Options::default()
+    };
+    let image = load_raster(&a.image, opts.limits)?;
+    let stages = Stages::default();
+    let scene = match &a.normals {
+        None => analyse_scene(&stages, &image, &opts)?,
+        Some(np) => {
+            let normals = load_normals(np, image.width(), image.height(), opts.limits)?;
+            let mut scene = analyse_scene(&stages, &image, &opts)?;
+            let n = resize_normals(&normals, scene.image.width, scene.image.height);
+            let fit = relight::light::fit_light(&scene.intrinsic.shading, &n, &scene.valid)
+                .with_context(|| format!("light fit with the given normals: {}", np.display()))?;
+            scene.normals = n;
+            scene.fit = Some(fit);
+            scene.light = fit.light;
+            scene
+        }
+    };
+    for w in &scene.warnings {
+        eprintln!("relight: warning: {w}");
+    }
+    let l = scene.light.to_json();
+    if a.json {
+        println!("{}", serde_json::to_string(&l)?);
+    } else {
+        println!(
+            "direction {:.4} {:.4} {:.4}\nstrength {:.4}\nambient {:.4}",
+            l.direction[0], l.direction[1], l.direction[2], l.strength, l.ambient
+        );
+    }
+    if verbose {
+        if let Some(f) = scene.fit {
+            eprintln!(
+                "fit over {} pixels, rms {:.4}; normals: {}",
+                f.valid_pixels,
+                f.rms,
+                stages.normals.name()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Reads a normals image storing `(n + 1) / 2` linearly; it must be `w x h`.
+fn load_normals(
+    path: &Path,
+    w: usize,
+    h: usize,
+    limits: Limits,
+) -> Result<relight::buffer::Normals> {
+    let img = relight::decode::decode_image(path, limits)?.to_rgb32f();
+    if (img.width() as usize, img.height() as usize) != (w, h) {
+        bail!(
+            "normals are {}x{} but the image is {w}x{h}: {}",
+            img.width(),
+            img.height(),
+            path.display()
+        );
+    }
+    let data = img
+        .pixels()
+        .map(|p| {
+            Vec3::new(p.0[0] * 2.0 - 1.0, p.0[1] * 2.0 - 1.0, p.0[2] * 2.0 - 1.0)
+                .normalize_or(Vec3::Z)
+        })
+        .collect();
+    relight::buffer::Normals::from_vec(w, h, data)
+        .with_context(|| format!("normals buffer: {}", path.display()))
+}
+
+fn resize_normals(n: &relight::buffer::Normals, w: usize, h: usize) -> relight::buffer::Normals {
+    let rgb = n.map(|v| [v.x, v.y, v.z]);
+    relight::resample::resize_rgb(&rgb, w, h).map(|p| Vec3::from_array(p).normalize_or(Vec3::Z))
+}

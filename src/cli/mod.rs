@@ -1,0 +1,24 @@
+//! Command-line front end (DESIGN §5). Exit status: 0 success, 2 usage error
+//! (clap), 1 input or processing error with one line naming the file.
+
+mod args;
+mod commands;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+pub use args::Cli;
+
+/// Parses the command line, runs it, and maps errors to exit codes.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match commands::run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // One line: the error chain joined with ": " (file paths come last).
+            eprintln!("relight: {}", format!("{e:#}").replace('\n', " "));
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,217 @@
+//! Albedo harmonization (paper section 3.1): parametric edits of the object's
+//! albedo — white balance, tone curve, exposure, saturation — so its colours
+//! sit with the background's.
+//!
+//! The paper predicts the parameters with a network; the built-in estimates
+//! them in closed form by matching statistics of the object's albedo to those
+//! of its surroundings (log-domain means and spreads), each moved only part of
+//! the way (`strength`, default 0.5): a red chair in a blue room should become
+//! a red chair in blue light, not a blue chair. The same [`AlbedoEdit`] can be
+//! set by hand (the editor's sliders).
+
+use crate::buffer::{Plane, Rgb};
+use crate::color::luminance;
+
+/// Edit parameters, applied in this order: white balance, tone curve, exposure, saturation.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AlbedoEdit {
+    /// Per-channel gains, normalised to unit luminance (so they change colour, not brightness).
+    pub white_balance: [f32; 3],
+    /// Tone-curve exponent around the object's mean: `x' = m (x / m)^curve`; 1 = identity, < 1 flattens.
+    pub curve: f32,
+    /// Exposure change in stops (`x' = x * 2^exposure`).
+    pub exposure: f32,
+    /// Saturation multiplier around luminance; 1 = identity, 0 = grey.
+    pub saturation: f32,
+    /// The pivot `m` of the tone curve (luminance of the object's geometric mean albedo).
+    pub pivot: f32,
+}
+
+impl Default for AlbedoEdit {
+    /// The identity edit.
+    fn default() -> Self {
+        Self {
+            white_balance: [1.0; 3],
+            curve: 1.0,
+            exposure: 0.0,
+            saturation: 1.0,
+            pivot: 0.5,
+        }
+    }
+}
+
+/// Statistics of an albedo region used for matching.
+#[derive(Clone, Copy, Debug)]
+struct Stats {
+    /// Geometric-mean RGB.
+    geo: [f32; 3],
+    /// Standard deviation of log luminance.
+    log_spread: f32,
+    /// Mean relative chroma `|c - L| / L`.
+    chroma: f32,
+}
+
+fn stats(albedo: &Rgb, weight: &Plane) -> Option<Stats> {
+    const EPS: f32 = 1e-3;
+    let (mut w_sum, mut log_sum, mut ll_sum, mut l2_sum, mut ch_sum) =
+        (0.0f64, [0.0f64; 3], 0.0f64, 0.0f64, 0.0f64);
+    for (p, &w) in albedo.data.iter().zip(&weight.data) {
+        if w <= 0.0 {
+            continue;
+        }
+        let w = f64::from(w);
+        for c in 0..3 {
+            log_sum[c] += w * f64::from((p[c] + EPS).ln());
+        }
+        let l = luminance(*p) + EPS;
+        let ll = f64::from(l.ln());
+        ll_sum += w * ll;
+        l2_sum += w * ll * ll;
+        let chroma = ((p[0] - l).abs() + (p[1] - l).abs() + (p[2] - l).abs()) / (3.0 * l);
+        ch_sum += w * f64::from(chroma);
+        w_sum += w;
+    }
+    if w_sum < 1.0 {
+        return None;
+    }
+    let geo = [0, 1, 2].map(|c| ((log_sum[c] / w_sum).exp() as f32 - EPS).max(EPS));
+    let mean_ll = ll_sum / w_sum;
+    let var = (l2_sum / w_sum - mean_ll * mean_ll).max(0.0);
+    Some(Stats {
+        geo,
+        log_spread: var.sqrt() as f32,
+        chroma: (ch_sum / w_sum) as f32,
+    })
+}
+
+/// Estimates an edit moving the object's albedo statistics (`object` weighted
+/// by `object_weight`) a fraction `strength` in [0,1] of the way toward those
+/// of `surround` weighted by `surround_weight` (both albedos from the same
+/// decomposition, so they share a scale). Identity when either region is empty.
+#[must_use]
+pub fn estimate_edit(
+    object: &Rgb,
+    object_weight: &Plane,
+    surround: &Rgb,
+    surround_weight: &Plane,
+    strength: f32,
+) -> AlbedoEdit {
+    let k = strength.clamp(0.0, 1.0);
+    let (Some(fg), Some(bg)) = (
+        stats(object, object_weight),
+        stats(surround, surround_weight),
+    ) else {
+        return AlbedoEdit::default();
+    };
+    // White balance: move the object's mean chromaticity toward the surround's.
+    let (lf, lb) = (luminance(fg.geo), luminance(bg.geo));
+    let mut wb = [0, 1, 2].map(|c| {
+        ((bg.geo[c] / lb) / (fg.geo[c] / lf))
+            .powf(k)
+            .clamp(0.5, 2.0)
+    });
+    let lw = luminance(wb);
+    wb = wb.map(|g| g / lw);
+    // Tone curve: match the spread of log luminance.
+    let curve = if fg.log_spread > 1e-3 {
+        (bg.log_spread / fg.log_spread).powf(k).clamp(0.5, 2.0)
+    } else {
+        1.0
+    };
+    // Exposure: match the geometric-mean luminance.
+    let exposure = (k * (lb / lf).log2()).clamp(-3.0, 3.0);
+    let mut edit = AlbedoEdit {
+        white_balance: wb,
+        curve,
+        exposure,
+        saturation: 1.0,
+        pivot: lf.max(1e-3),
+    };
+    // Saturation: match the mean relative chroma, measured after the other edits
+    // (white balance already moves the chroma).
+    if let Some(edited) = stats(&apply_edit_image(object, &edit), object_weight) {
+        if edited.chroma > 1e-3 {
+            edit.saturation = (bg.chroma / edited.chroma).powf(k).clamp(0.25, 2.0);
+        }
+    }
+    edit
+}
+
+/// Applies `edit` to one linear albedo value; the result is clamped to [0,1].
+#[inline]
+#[must_use]
+pub fn apply_edit(p: [f32; 3], edit: &AlbedoEdit) -> [f32; 3] {
+    let gain = 2f32.powf(edit.exposure);
+    let m = edit.pivot.max(1e-3);
+    let mut c = [0, 1, 2].map(|i| {
+        let v = (p[i] * edit.white_balance[i]).max(0.0);
+        m * (v / m).powf(edit.curve) * gain
+    });
+    let l = luminance(c);
+    c = c.map(|v| (l + edit.saturation * (v - l)).clamp(0.0, 1.0));
+    c
+}
+
+/// Applies `edit` to every pixel of `albedo`.
+#[must_use]
+pub fn apply_edit_image(albedo: &Rgb, edit: &AlbedoEdit) -> Rgb {
+    albedo.map(|p| apply_edit(p, edit))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn identity_edit_changes_nothing() {
+        let e = AlbedoEdit::default();
+        for p in [[0.1, 0.5, 0.9], [0.0, 0.0, 0.0], [1.0, 1.0, 1.0]] {
+            let q = apply_edit(p, &e);
+            for c in 0..3 {
+                assert!((p[c] - q[c]).abs() < 1e-5);
+            }
+        }
+    }
+
+    #[test]
+    fn full_strength_matches_means() {
+        let fg = Rgb::filled(8, 8, [0.45, 0.35, 0.3]);
+        let bg = Rgb::filled(8, 8, [0.3, 0.32, 0.4]);
+        let w = Plane::filled(8, 8, 1.0);
+        let e = estimate_edit(&fg, &w, &bg, &w, 1.0);
+        let out = apply_edit([0.45, 0.35, 0.3], &e);
+        for c in 0..3 {
+            assert!((out[c] - bg.data[0][c]).abs() < 0.02, "{out:?}");
+        }
+        // Zero strength is the identity.
+        let e0 = estimate_edit(&fg, &w, &bg, &w, 0.0);
+        let out0 = apply_edit([0.45, 0.35, 0.3], &e0);
+        assert!((out0[0] - 0.45).abs() < 1e-4);
+        // Empty regions give the identity.
+        let none = Plane::filled(8, 8, 0.0);
+        assert_eq!(
+            estimate_edit(&fg, &none, &bg, &w, 1.0),
+            AlbedoEdit::default()
+        );
+    }
+
+    #[test]
+    fn half_strength_goes_part_way() {
+        let fg = Rgb::filled(4, 4, [0.8, 0.8, 0.8]);
+        let bg = Rgb::filled(4, 4, [0.2, 0.2, 0.2]);
+        let w = Plane::filled(4, 4, 1.0);
+        let out = apply_edit([0.8; 3], &estimate_edit(&fg, &w, &bg, &w, 0.5));
+        assert!(out[0] < 0.8 && out[0] > 0.2);
+    }
+
+    proptest! {
+        #[test]
+        fn output_in_range(r in 0.0f32..1.0, g in 0.0f32..1.0, b in 0.0f32..1.0,
+                           ex in -3.0f32..3.0, sat in 0.0f32..2.0, curve in 0.5f32..2.0) {
+            let e = AlbedoEdit { white_balance: [1.2, 1.0, 0.7], curve, exposure: ex, saturation: sat, pivot: 0.3 };
+            let q = apply_edit([r, g, b], &e);
+            prop_assert!(q.iter().all(|v| (0.0..=1.0).contains(v)));
+        }
+    }
+}

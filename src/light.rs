@@ -1,0 +1,367 @@
+//! The paper's parametric light (section 4.1): a directional vector `l`
+//! (its length is the directional strength) and an ambient term `c`, fitted to
+//! a background's shading and normals by exact constrained least squares.
+//!
+//! Model fitted: `S = n . l + c` (linear, no clamp, as in the paper), subject to
+//! `l_z >= 0` (light in the outward hemisphere, toward the viewer) and `c >= 0`.
+//! With four unknowns the constrained problem is solved exactly: the normal
+//! equations are solved on each of the four faces of the feasible set (no bound
+//! active, `l_z = 0`, `c = 0`, both) and the feasible solution of least cost is
+//! the optimum (the problem is a convex QP; its minimiser is the unconstrained
+//! minimiser of the face it lies on). No iterative optimiser is involved.
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::buffer::{Normals, Plane, Rgb};
+use crate::error::{Error, Result};
+
+/// A directional light plus ambient, in camera space (x right, y up, z toward the viewer).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Light {
+    /// Direction toward the light, scaled by the directional strength.
+    pub direction: Vec3,
+    /// Ambient term `c >= 0`, in shading units.
+    pub ambient: f32,
+}
+
+impl Default for Light {
+    /// A frontal, slightly raised light of strength 0.8 with ambient 0.2.
+    fn default() -> Self {
+        Self {
+            direction: Vec3::new(0.0, 0.3, 1.0).normalize() * 0.8,
+            ambient: 0.2,
+        }
+    }
+}
+
+impl Light {
+    /// A light from a direction (normalised here) and a strength.
+    #[must_use]
+    pub fn new(direction: Vec3, strength: f32, ambient: f32) -> Self {
+        Self {
+            direction: direction.normalize_or(Vec3::Z) * strength.max(0.0),
+            ambient: ambient.max(0.0),
+        }
+    }
+
+    /// Directional strength `|l|`.
+    #[must_use]
+    pub fn strength(&self) -> f32 {
+        self.direction.length()
+    }
+
+    /// Unit direction toward the light; `+z` when the strength is zero.
+    #[must_use]
+    pub fn unit_direction(&self) -> Vec3 {
+        self.direction.normalize_or(Vec3::Z)
+    }
+
+    /// The `--light-json` record: `{"direction":[x,y,z], "strength":s, "ambient":c}`.
+    #[must_use]
+    pub fn to_json(&self) -> LightJson {
+        let d = self.unit_direction();
+        LightJson {
+            direction: [d.x, d.y, d.z],
+            strength: self.strength(),
+            ambient: self.ambient,
+        }
+    }
+}
+
+/// Serialised form of a [`Light`] (DESIGN §5).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LightJson {
+    pub direction: [f32; 3],
+    pub strength: f32,
+    pub ambient: f32,
+}
+
+/// A fitted light and how well it explains the shading.
+#[derive(Clone, Copy, Debug)]
+pub struct LightFit {
+    pub light: Light,
+    /// Number of pixels that entered the fit.
+    pub valid_pixels: usize,
+    /// Root-mean-square residual of `S - (n . l + c)` over those pixels.
+    pub rms: f32,
+}
+
+/// Valid-pixel rule of the paper's code: the pixel's mean linear RGB lies in
+/// `(0.05, 0.95)` (neither too dark for the shading to be reliable nor
+/// clipped), and it is outside `exclude` (the inserted object, soft mask,
+/// excluded where > 0). Returns 0/1 weights.
+#[must_use]
+pub fn valid_pixels(image: &Rgb, exclude: Option<&Plane>) -> Plane {
+    let mut w = image.map(|p| {
+        let m = (p[0] + p[1] + p[2]) / 3.0;
+        if m > 0.05 && m < 0.95 {
+            1.0
+        } else {
+            0.0
+        }
+    });
+    if let Some(ex) = exclude {
+        w.data.par_iter_mut().zip(&ex.data).for_each(|(w, &a)| {
+            if a > 0.0 {
+                *w = 0.0;
+            }
+        });
+    }
+    w
+}
+
+/// Fewest pixels a fit accepts.
+pub const MIN_FIT_PIXELS: usize = 16;
+
+/// Fits `(l, c)` to `shading ~ n . l + c` over pixels with `weight > 0`
+/// (weights are used as least-squares weights), subject to `l_z >= 0`, `c >= 0`.
+pub fn fit_light(shading: &Plane, normals: &Normals, weight: &Plane) -> Result<LightFit> {
+    if (shading.width, shading.height) != (normals.width, normals.height)
+        || (shading.width, shading.height) != (weight.width, weight.height)
+    {
+        return Err(Error::Invalid(
+            "light fit: shading, normals and weights differ in size".into(),
+        ));
+    }
+    // Accumulate the normal equations M theta = b with x = (nx, ny, nz, 1), in f64.
+    let zero = || ([[0.0f64; 4]; 4], [0.0f64; 4], 0.0f64, 0usize, 0.0f64);
+    let (m, b, ss, count, wsum) = shading
+        .data
+        .par_iter()
+        .zip(&normals.data)
+        .zip(&weight.data)
+        .fold(
+            zero,
+            |(mut m, mut b, mut ss, mut n, mut ws), ((&s, nrm), &w)| {
+                if w > 0.0 && s.is_finite() && nrm.is_finite() {
+                    let x = [f64::from(nrm.x), f64::from(nrm.y), f64::from(nrm.z), 1.0];
+                    let (w, s) = (f64::from(w), f64::from(s));
+                    for i in 0..4 {
+                        for j in i..4 {
+                            m[i][j] += w * x[i] * x[j];
+                        }
+                        b[i] += w * x[i] * s;
+                    }
+                    ss += w * s * s;
+                    n += 1;
+                    ws += w;
+                }
+                (m, b, ss, n, ws)
+            },
+        )
+        .reduce(zero, |a, c| {
+            let mut m = a.0;
+            let mut b = a.1;
+            for i in 0..4 {
+                for j in 0..4 {
+                    m[i][j] += c.0[i][j];
+                }
+                b[i] += c.1[i];
+            }
+            (m, b, a.2 + c.2, a.3 + c.3, a.4 + c.4)
+        });
+    if count < MIN_FIT_PIXELS {
+        return Err(Error::Invalid(format!(
+            "light fit: only {count} valid background pixels (need {MIN_FIT_PIXELS}; the image may be too dark or clipped)"
+        )));
+    }
+    let mut m = m;
+    for i in 0..4 {
+        for j in 0..i {
+            m[i][j] = m[j][i];
+        }
+    }
+    let theta = solve_bounded(&m, &b);
+    let cost = quad_cost(&m, &b, &theta) + ss;
+    let light = Light {
+        direction: Vec3::new(theta[0] as f32, theta[1] as f32, theta[2] as f32),
+        ambient: theta[3] as f32,
+    };
+    Ok(LightFit {
+        light,
+        valid_pixels: count,
+        rms: (cost.max(0.0) / wsum).sqrt() as f32,
+    })
+}
+
+/// `theta^T M theta - 2 b^T theta` (the cost without the constant `sum w s^2`).
+fn quad_cost(m: &[[f64; 4]; 4], b: &[f64; 4], t: &[f64; 4]) -> f64 {
+    let mut c = 0.0;
+    for i in 0..4 {
+        for j in 0..4 {
+            c += t[i] * m[i][j] * t[j];
+        }
+        c -= 2.0 * b[i] * t[i];
+    }
+    c
+}
+
+/// Minimises the quadratic over `theta[2] >= 0`, `theta[3] >= 0` by enumerating active sets.
+fn solve_bounded(m: &[[f64; 4]; 4], b: &[f64; 4]) -> [f64; 4] {
+    // A tiny ridge keeps rank-deficient systems (e.g. all normals equal) solvable;
+    // it is relative to the data's scale so it does not bias well-posed fits.
+    let trace: f64 = (0..4).map(|i| m[i][i]).sum();
+    let ridge = 1e-9 * trace + 1e-12;
+    let mut best: Option<([f64; 4], f64)> = None;
+    for fixed in [[false, false], [true, false], [false, true], [true, true]] {
+        let free: Vec<usize> = (0..4)
+            .filter(|&i| !(i == 2 && fixed[0]) && !(i == 3 && fixed[1]))
+            .collect();
+        let n = free.len();
+        let mut a = [[0.0f64; 5]; 4];
+        for (r, &i) in free.iter().enumerate() {
+            for (c, &j) in free.iter().enumerate() {
+                a[r][c] = m[i][j] + if i == j { ridge } else { 0.0 };
+            }
+            a[r][n] = b[i];
+        }
+        let Some(x) = gauss_solve(&mut a, n) else {
+            continue;
+        };
+        let mut theta = [0.0f64; 4];
+        for (r, &i) in free.iter().enumerate() {
+            theta[i] = x[r];
+        }
+        if theta[2] < 0.0 || theta[3] < 0.0 {
+            continue;
+        }
+        let cost = quad_cost(m, b, &theta);
+        if best.is_none_or(|(_, c)| cost < c) {
+            best = Some((theta, cost));
+        }
+    }
+    // The face with both bounds active always has a feasible solution unless the
+    // 2x2 system is singular, which the ridge prevents; fall back to zero.
+    best.map_or([0.0; 4], |(t, _)| t)
+}
+
+/// Gaussian elimination with partial pivoting on an `n x (n+1)` augmented system.
+fn gauss_solve(a: &mut [[f64; 5]; 4], n: usize) -> Option<[f64; 4]> {
+    for col in 0..n {
+        let pivot = (col..n).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[pivot][col].abs() < 1e-300 {
+            return None;
+        }
+        a.swap(col, pivot);
+        for row in col + 1..n {
+            let f = a[row][col] / a[col][col];
+            for k in col..=n {
+                a[row][k] -= f * a[col][k];
+            }
+        }
+    }
+    let mut x = [0.0f64; 4];
+    for row in (0..n).rev() {
+        let mut s = a[row][n];
+        for k in row + 1..n {
+            s -= a[row][k] * x[k];
+        }
+        x[row] = s / a[row][row];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Normals of a hemisphere seen from the front plus a floor and walls.
+    fn test_normals(w: usize, h: usize) -> Normals {
+        let mut n = Normals::filled(w, h, Vec3::Z);
+        for y in 0..h {
+            for x in 0..w {
+                let u = (x as f32 + 0.5) / w as f32 * 2.0 - 1.0;
+                let v = 1.0 - (y as f32 + 0.5) / h as f32 * 2.0;
+                let r2 = u * u + v * v;
+                let nn = if r2 < 0.8 {
+                    Vec3::new(u, v, (1.0 - r2).sqrt())
+                } else if v < -0.6 {
+                    Vec3::new(0.0, 1.0, 0.2).normalize()
+                } else {
+                    Vec3::new(-u.signum() * 0.7, 0.0, 0.7).normalize()
+                };
+                n.set(x, y, nn.normalize());
+            }
+        }
+        n
+    }
+
+    fn render(n: &Normals, l: Vec3, c: f32) -> Plane {
+        n.map(|nn| nn.dot(l) + c)
+    }
+
+    #[test]
+    fn recovers_known_light_exactly() {
+        let n = test_normals(64, 48);
+        let l = Vec3::new(-0.4, 0.5, 0.6);
+        let s = render(&n, l, 0.15);
+        let w = Plane::filled(64, 48, 1.0);
+        let fit = fit_light(&s, &n, &w).unwrap();
+        assert!((fit.light.direction - l).length() < 1e-4, "{:?}", fit.light);
+        assert!((fit.light.ambient - 0.15).abs() < 1e-4);
+        assert!(fit.rms < 1e-4);
+        assert_eq!(fit.valid_pixels, 64 * 48);
+    }
+
+    #[test]
+    fn bounds_hold_for_back_light_and_negative_ambient() {
+        let n = test_normals(40, 30);
+        let w = Plane::filled(40, 30, 1.0);
+        // Light from behind: unconstrained l_z would be negative.
+        let fit = fit_light(&render(&n, Vec3::new(0.2, 0.1, -0.8), 0.9), &n, &w).unwrap();
+        assert!(fit.light.direction.z >= 0.0 && fit.light.ambient >= 0.0);
+        // Shading that wants a negative ambient.
+        let fit = fit_light(&render(&n, Vec3::new(0.0, 0.0, 1.0), -0.5), &n, &w).unwrap();
+        assert!(fit.light.ambient >= 0.0 && fit.light.direction.z >= 0.0);
+    }
+
+    #[test]
+    fn too_few_pixels_is_an_error() {
+        let n = test_normals(8, 8);
+        let s = render(&n, Vec3::Z, 0.1);
+        let w = Plane::filled(8, 8, 0.0);
+        assert!(fit_light(&s, &n, &w).is_err());
+    }
+
+    #[test]
+    fn degenerate_normals_do_not_fail() {
+        let n = Normals::filled(10, 10, Vec3::Z);
+        let s = Plane::filled(10, 10, 0.7);
+        let fit = fit_light(&s, &n, &Plane::filled(10, 10, 1.0)).unwrap();
+        assert!((fit.light.direction.z + fit.light.ambient - 0.7).abs() < 1e-3);
+        assert!(fit.light.direction.is_finite());
+    }
+
+    #[test]
+    fn valid_pixel_rule() {
+        let img = Rgb::from_vec(4, 1, vec![[0.01; 3], [0.5; 3], [0.99; 3], [0.5; 3]]).unwrap();
+        let ex = Plane::from_vec(4, 1, vec![0.0, 0.0, 0.0, 0.3]).unwrap();
+        assert_eq!(valid_pixels(&img, Some(&ex)).data, vec![0.0, 1.0, 0.0, 0.0]);
+    }
+
+    proptest! {
+        #[test]
+        fn recovers_any_feasible_light(lx in -1.0f32..1.0, ly in -1.0f32..1.0, lz in 0.0f32..1.0, c in 0.0f32..0.6) {
+            let n = test_normals(32, 24);
+            let l = Vec3::new(lx, ly, lz);
+            let fit = fit_light(&render(&n, l, c), &n, &Plane::filled(32, 24, 1.0)).unwrap();
+            prop_assert!((fit.light.direction - l).length() < 1e-3);
+            prop_assert!((fit.light.ambient - c).abs() < 1e-3);
+        }
+
+        #[test]
+        fn always_within_bounds(lx in -2.0f32..2.0, ly in -2.0f32..2.0, lz in -2.0f32..2.0, c in -1.0f32..1.0, noise in 0.0f32..0.3) {
+            let n = test_normals(24, 18);
+            let mut s = render(&n, Vec3::new(lx, ly, lz), c);
+            for (i, v) in s.data.iter_mut().enumerate() {
+                *v += noise * (((i * 7919) % 13) as f32 / 13.0 - 0.5);
+            }
+            let fit = fit_light(&s, &n, &Plane::filled(24, 18, 1.0)).unwrap();
+            prop_assert!(fit.light.direction.z >= 0.0);
+            prop_assert!(fit.light.ambient >= 0.0);
+            prop_assert!(fit.light.direction.is_finite() && fit.rms.is_finite());
+        }
+    }
+}

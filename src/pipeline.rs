@@ -1,0 +1,443 @@
+//! The stages in order (DESIGN §2). Analysis (decomposition, normals, depth,
+//! light fit) is separate from relighting (Lambertian shading, re-shading,
+//! albedo edit, recombination) so an interactive front end analyses once and
+//! relights on every edit.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use glam::Vec3;
+
+use crate::buffer::{bounding_box, Normals, Plane, Rect, Rgb};
+use crate::color::Transfer;
+use crate::compose::{blend_rgb, recombine};
+use crate::decode::Limits;
+use crate::depth::{DepthEstimator, NormalsIntegratedDepth};
+use crate::error::{Error, Result};
+use crate::export;
+use crate::harmonize::{apply_edit_image, estimate_edit, AlbedoEdit};
+use crate::intrinsic::{Intrinsic, IntrinsicEstimator, RetinexDecomposer};
+use crate::light::{fit_light, valid_pixels, Light, LightFit};
+use crate::normals::{ClassicalNormals, NormalsEstimator};
+use crate::output::{apply_change, change_ratio, ObjectChange};
+use crate::raster::Raster;
+use crate::resample::{fit_within, resize_plane, resize_rgb};
+use crate::reshade::{NoReshade, ReshadeInput, Reshader};
+use crate::shading::lambertian_composite;
+
+/// The estimators and the re-shader the pipeline runs; each can be replaced.
+#[derive(Clone)]
+pub struct Stages {
+    pub intrinsic: Arc<dyn IntrinsicEstimator>,
+    pub normals: Arc<dyn NormalsEstimator>,
+    pub depth: Arc<dyn DepthEstimator>,
+    pub reshader: Arc<dyn Reshader>,
+}
+
+impl Default for Stages {
+    /// The built-in, offline stages.
+    fn default() -> Self {
+        Self {
+            intrinsic: Arc::new(RetinexDecomposer::default()),
+            normals: Arc::new(ClassicalNormals::default()),
+            depth: Arc::new(NormalsIntegratedDepth),
+            reshader: Arc::new(NoReshade),
+        }
+    }
+}
+
+impl std::fmt::Debug for Stages {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Stages")
+            .field("intrinsic", &self.intrinsic.name())
+            .field("normals", &self.normals.name())
+            .field("depth", &self.depth.name())
+            .field("reshader", &self.reshader.name())
+            .finish()
+    }
+}
+
+/// Resolution and colour settings.
+#[derive(Clone, Copy, Debug)]
+pub struct Options {
+    /// Long side, in pixels, of the object's working crop (`--max-size`).
+    pub max_size: usize,
+    /// Long side, in pixels, at which the background is analysed for the light.
+    pub light_size: usize,
+    /// Transfer function of 8/16-bit inputs.
+    pub transfer: Transfer,
+    /// Context around the object's bounding box, as a fraction of its long side.
+    pub margin: f32,
+    /// Decoder limits.
+    pub limits: Limits,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            max_size: 1024,
+            light_size: 512,
+            transfer: Transfer::Srgb,
+            margin: 0.5,
+            limits: Limits::default(),
+        }
+    }
+}
+
+/// The background's intrinsic layers, normals and fitted light, at `light_size`.
+#[derive(Clone, Debug)]
+pub struct SceneAnalysis {
+    pub image: Rgb,
+    pub intrinsic: Intrinsic,
+    pub normals: Normals,
+    /// Pixels that entered the light fit (1) or not (0).
+    pub valid: Plane,
+    /// The fit, or `None` when too few pixels were valid.
+    pub fit: Option<LightFit>,
+    /// The fitted light, or [`Light::default`] when the fit failed.
+    pub light: Light,
+    /// Problems that did not stop the analysis, for the user.
+    pub warnings: Vec<String>,
+}
+
+/// Analyses a background for its light.
+pub fn analyse_scene(
+    stages: &Stages,
+    background: &Raster,
+    opts: &Options,
+) -> Result<SceneAnalysis> {
+    let full = background.to_linear(opts.transfer);
+    let (w, h) = fit_within(full.width, full.height, opts.light_size);
+    let image = resize_rgb(&full, w, h);
+    drop(full);
+    analyse_scene_linear(stages, image, None)
+}
+
+/// Analyses a working-size linear background; `exclude` masks pixels out of the light fit.
+pub fn analyse_scene_linear(
+    stages: &Stages,
+    image: Rgb,
+    exclude: Option<&Plane>,
+) -> Result<SceneAnalysis> {
+    let intrinsic = stages.intrinsic.decompose(&image)?;
+    let normals = stages.normals.scene_normals(&image, &intrinsic.shading)?;
+    let valid = valid_pixels(&image, exclude);
+    let mut warnings = Vec::new();
+    let (fit, light) = match fit_light(&intrinsic.shading, &normals, &valid) {
+        Ok(fit) => (Some(fit), fit.light),
+        Err(e) => {
+            warnings.push(format!("{e}; using the default light"));
+            (None, Light::default())
+        }
+    };
+    Ok(SceneAnalysis {
+        image,
+        intrinsic,
+        normals,
+        valid,
+        fit,
+        light,
+        warnings,
+    })
+}
+
+/// The object's working crop and its mid-level layers.
+#[derive(Clone, Debug)]
+pub struct ObjectAnalysis {
+    /// The region of the full composite the crop covers.
+    pub rect: Rect,
+    /// The crop at working resolution, linear RGB.
+    pub image: Rgb,
+    /// The soft object mask at working resolution.
+    pub mask: Plane,
+    pub intrinsic: Intrinsic,
+    pub normals: Normals,
+    pub depth: Plane,
+}
+
+/// The crop rectangle: the mask's bounding box plus `margin` of its long side (at least 16 px).
+#[must_use]
+pub fn object_rect(mask: &Plane, margin: f32) -> Option<Rect> {
+    let bbox = bounding_box(mask, 0.0)?;
+    let m = ((bbox.width.max(bbox.height) as f32 * margin) as usize).max(16);
+    Some(bbox.expanded(m, mask.width, mask.height))
+}
+
+/// Analyses the object region of a composite. `mask` is full-size, soft, and
+/// must already have passed [`crate::decode::check_mask`].
+pub fn analyse_object(
+    stages: &Stages,
+    composite: &Raster,
+    mask: &Plane,
+    opts: &Options,
+) -> Result<ObjectAnalysis> {
+    let rect = object_rect(mask, opts.margin)
+        .ok_or_else(|| Error::Invalid("mask selects no pixel".into()))?;
+    let (w, h) = fit_within(rect.width, rect.height, opts.max_size);
+    let image = resize_rgb(&composite.linear_region(rect, opts.transfer), w, h);
+    let mask = resize_plane(&mask.crop(rect), w, h).map(|a| a.clamp(0.0, 1.0));
+    analyse_object_linear(stages, rect, image, mask)
+}
+
+/// Analyses a working-size crop.
+pub fn analyse_object_linear(
+    stages: &Stages,
+    rect: Rect,
+    image: Rgb,
+    mask: Plane,
+) -> Result<ObjectAnalysis> {
+    let intrinsic = stages.intrinsic.decompose(&image)?;
+    let normals = stages
+        .normals
+        .object_normals(&image, &intrinsic.shading, &mask)?;
+    let depth = stages.depth.depth(&image, &normals, &mask)?;
+    Ok(ObjectAnalysis {
+        rect,
+        image,
+        mask,
+        intrinsic,
+        normals,
+        depth,
+    })
+}
+
+/// How the object's albedo is edited.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum AlbedoMode {
+    /// Estimated from statistics, moved `strength` in [0,1] of the way.
+    Auto { strength: f32 },
+    /// Set by hand.
+    Manual(AlbedoEdit),
+    /// Unchanged.
+    Off,
+}
+
+impl Default for AlbedoMode {
+    fn default() -> Self {
+        AlbedoMode::Auto { strength: 0.5 }
+    }
+}
+
+/// The relit object at working resolution.
+#[derive(Clone, Debug)]
+pub struct Relit {
+    /// Composite Lambertian shading `S~c`.
+    pub lambertian: Plane,
+    /// Re-shaded composite shading.
+    pub refined: Plane,
+    /// The albedo edit that was applied.
+    pub edit: AlbedoEdit,
+    /// Harmonized composite albedo `A^h = a edit(A) + (1 - a) A`.
+    pub albedo: Rgb,
+    /// `A^h * refined`, linear RGB.
+    pub result: Rgb,
+    /// The object's change `edit(A) * refined / (A * S)` per channel.
+    pub ratio: Rgb,
+}
+
+/// Relights an analysed object under `light` with the albedo edit `albedo`.
+pub fn relight(
+    stages: &Stages,
+    object: &ObjectAnalysis,
+    light: &Light,
+    albedo: AlbedoMode,
+) -> Result<Relit> {
+    let a = &object.intrinsic.albedo;
+    let s = &object.intrinsic.shading;
+    let lambertian = lambertian_composite(&object.normals, light, &object.mask, s);
+    let rgb = recombine(a, &lambertian);
+    let input = ReshadeInput {
+        mask: &object.mask,
+        rgb: &rgb,
+        lambertian: &lambertian,
+        normals: &object.normals,
+        depth: &object.depth,
+    };
+    let refined = stages.reshader.reshade(&input)?;
+    if (refined.width, refined.height) != (lambertian.width, lambertian.height) {
+        return Err(Error::Reshade(format!(
+            "{} returned {}x{} for a {}x{} input",
+            stages.reshader.name(),
+            refined.width,
+            refined.height,
+            lambertian.width,
+            lambertian.height
+        )));
+    }
+    if refined.data.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Reshade(format!(
+            "{} produced NaN or infinite shading",
+            stages.reshader.name()
+        )));
+    }
+    let edit = match albedo {
+        AlbedoMode::Auto { strength } => {
+            let surround = object.mask.map(|m| if m <= 0.0 { 1.0 } else { 0.0 });
+            estimate_edit(a, &object.mask, a, &surround, strength)
+        }
+        AlbedoMode::Manual(e) => e,
+        AlbedoMode::Off => AlbedoEdit::default(),
+    };
+    let edited = apply_edit_image(a, &edit);
+    let harmonized = blend_rgb(&edited, a, &object.mask);
+    let result = recombine(&harmonized, &refined);
+    let ratio = change_ratio(&recombine(&edited, &refined), &recombine(a, s));
+    Ok(Relit {
+        lambertian,
+        refined,
+        edit,
+        albedo: harmonized,
+        result,
+        ratio,
+    })
+}
+
+/// Writes the relit object into a copy of the full-resolution composite.
+#[must_use]
+pub fn render_full(
+    composite: &Raster,
+    mask: &Plane,
+    object: &ObjectAnalysis,
+    relit: &Relit,
+    transfer: Transfer,
+) -> Raster {
+    let mut out = composite.clone();
+    let change = ObjectChange {
+        rect: object.rect,
+        ratio: relit.ratio.clone(),
+        original: object.image.clone(),
+    };
+    apply_change(&mut out, mask, &change, transfer);
+    out
+}
+
+/// Replaces parts of the estimated light.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LightOverride {
+    /// The light vector `l` (direction scaled by strength).
+    pub direction: Option<Vec3>,
+    /// The ambient term.
+    pub ambient: Option<f32>,
+}
+
+impl LightOverride {
+    /// `light` with the overridden parts replaced.
+    #[must_use]
+    pub fn apply(&self, mut light: Light) -> Light {
+        if let Some(d) = self.direction {
+            light.direction = d;
+        }
+        if let Some(c) = self.ambient {
+            light.ambient = c.max(0.0);
+        }
+        light
+    }
+}
+
+/// Everything one harmonization produced.
+#[derive(Clone, Debug)]
+pub struct Harmonization {
+    pub composite: Raster,
+    pub scene: SceneAnalysis,
+    pub object: ObjectAnalysis,
+    pub relit: Relit,
+    /// The light actually used (estimate plus overrides).
+    pub light: Light,
+}
+
+/// The whole pipeline: light from `background`, object from `composite` and
+/// its full-size `mask` (already checked), output at full resolution.
+pub fn harmonize(
+    stages: &Stages,
+    background: &Raster,
+    composite: &Raster,
+    mask: &Plane,
+    light_override: LightOverride,
+    albedo: AlbedoMode,
+    opts: &Options,
+) -> Result<Harmonization> {
+    let scene = analyse_scene(stages, background, opts)?;
+    let object = analyse_object(stages, composite, mask, opts)?;
+    let light = light_override.apply(scene.light);
+    let relit = relight(stages, &object, &light, albedo)?;
+    let composite = render_full(composite, mask, &object, &relit, opts.transfer);
+    Ok(Harmonization {
+        composite,
+        scene,
+        object,
+        relit,
+        light,
+    })
+}
+
+/// Where the object layers sit in the composite, written next to them.
+#[derive(Debug, serde::Serialize)]
+struct LayersInfo<'a> {
+    /// The composite region the object layers cover, in composite pixels.
+    crop: Rect,
+    /// Size of the object layers (working resolution).
+    working_size: [usize; 2],
+    /// Size of the background layers.
+    background_size: [usize; 2],
+    light: crate::light::LightJson,
+    fit_rms: Option<f32>,
+    fit_valid_pixels: Option<usize>,
+    albedo_edit: AlbedoEdit,
+    stages: [&'a str; 4],
+}
+
+impl Harmonization {
+    /// Writes every layer into `dir` (created if missing): object layers at
+    /// working resolution (`albedo`, `shading`, `normals`, `depth`, `mask`,
+    /// `lambertian`, `refined_shading`, `harmonized_albedo`, `composite`), the
+    /// background's `bg_albedo`, `bg_shading`, `bg_normals`, `bg_valid`, as
+    /// 16-bit PNG (colour and shading sRGB-encoded, normals `(n+1)/2`, depth and
+    /// mask linear), albedo and shading also as linear EXR, and `light.json` and
+    /// `layers.json`.
+    pub fn write_layers(&self, dir: &Path, stages: &Stages) -> Result<()> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::Write {
+            path: dir.to_owned(),
+            reason: e.to_string(),
+        })?;
+        let o = &self.object;
+        let r = &self.relit;
+        let s = &self.scene;
+        export::save_rgb16(&o.intrinsic.albedo, &dir.join("albedo.png"))?;
+        export::save_exr_rgb(&o.intrinsic.albedo, &dir.join("albedo.exr"))?;
+        export::save_gray16(&o.intrinsic.shading, &dir.join("shading.png"), true)?;
+        export::save_exr_gray(&o.intrinsic.shading, &dir.join("shading.exr"))?;
+        export::save_normals16(&o.normals, &dir.join("normals.png"))?;
+        export::save_gray16(&o.depth, &dir.join("depth.png"), false)?;
+        export::save_gray16(&o.mask, &dir.join("mask.png"), false)?;
+        export::save_gray16(&r.lambertian, &dir.join("lambertian.png"), true)?;
+        export::save_exr_gray(&r.lambertian, &dir.join("lambertian.exr"))?;
+        export::save_gray16(&r.refined, &dir.join("refined_shading.png"), true)?;
+        export::save_exr_gray(&r.refined, &dir.join("refined_shading.exr"))?;
+        export::save_rgb16(&r.albedo, &dir.join("harmonized_albedo.png"))?;
+        export::save_exr_rgb(&r.albedo, &dir.join("harmonized_albedo.exr"))?;
+        export::save_rgb16(&r.result, &dir.join("composite.png"))?;
+        export::save_rgb16(&s.intrinsic.albedo, &dir.join("bg_albedo.png"))?;
+        export::save_exr_rgb(&s.intrinsic.albedo, &dir.join("bg_albedo.exr"))?;
+        export::save_gray16(&s.intrinsic.shading, &dir.join("bg_shading.png"), true)?;
+        export::save_exr_gray(&s.intrinsic.shading, &dir.join("bg_shading.exr"))?;
+        export::save_normals16(&s.normals, &dir.join("bg_normals.png"))?;
+        export::save_gray16(&s.valid, &dir.join("bg_valid.png"), false)?;
+        export::save_json(&self.light.to_json(), &dir.join("light.json"))?;
+        let info = LayersInfo {
+            crop: o.rect,
+            working_size: [o.image.width, o.image.height],
+            background_size: [s.image.width, s.image.height],
+            light: self.light.to_json(),
+            fit_rms: s.fit.map(|f| f.rms),
+            fit_valid_pixels: s.fit.map(|f| f.valid_pixels),
+            albedo_edit: r.edit,
+            stages: [
+                stages.intrinsic.name(),
+                stages.normals.name(),
+                stages.depth.name(),
+                stages.reshader.name(),
+            ],
+        };
+        export::save_json(&info, &dir.join("layers.json"))
+    }
+}
