@@ -1,1 +1,161 @@
-fn main() {}
+//! Per-stage timings (DESIGN §2) on generated inputs: each stage at 1 MP, the
+//! light fit at 512x384, and `harmonize` end to end on a 2000x1333 composite
+//! (the shared real `cone_chair` composite when `../shared/examples` exists,
+//! else a generated one). Run with `cargo bench --bench stages`.
+
+use std::hint::black_box;
+use std::path::Path;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use glam::Vec3;
+use relight::buffer::{Plane, Rect, Rgb};
+use relight::color::Transfer;
+use relight::depth::{DepthEstimator, NormalsIntegratedDepth};
+use relight::harmonize::{apply_edit_image, estimate_edit};
+use relight::intrinsic::{IntrinsicEstimator, RetinexDecomposer};
+use relight::light::{fit_light, valid_pixels, Light};
+use relight::normals::{ClassicalNormals, NormalsEstimator};
+use relight::output::{apply_change, ObjectChange};
+use relight::pipeline::{harmonize, AlbedoMode, LightOverride, Options, Stages};
+use relight::raster::Raster;
+use relight::shading::lambertian_composite;
+
+/// A textured, shaded test image with an elliptical object mask.
+fn scene(w: usize, h: usize) -> (Rgb, Plane) {
+    let mut img = Rgb::filled(w, h, [0.0; 3]);
+    let mut mask = Plane::filled(w, h, 0.0);
+    for y in 0..h {
+        for x in 0..w {
+            let (u, v) = (x as f32 / w as f32, y as f32 / h as f32);
+            let checker = if ((x / 37) + (y / 29)) % 2 == 0 {
+                0.8
+            } else {
+                0.4
+            };
+            let shade = 0.3 + 0.7 * (1.0 - u) * (0.5 + 0.5 * (v * 6.0).sin().abs());
+            img.set(x, y, [checker * shade, 0.7 * checker * shade, 0.5 * shade]);
+            let (dx, dy) = ((u - 0.5) / 0.2, (v - 0.55) / 0.3);
+            if dx * dx + dy * dy < 1.0 {
+                mask.set(x, y, 1.0);
+            }
+        }
+    }
+    (img, mask)
+}
+
+fn stages_at_1mp(c: &mut Criterion) {
+    let (w, h) = (1224, 816); // 1.0 MP
+    let (img, mask) = scene(w, h);
+    let mut g = c.benchmark_group("1MP");
+    g.sample_size(10);
+    let retinex = RetinexDecomposer::default();
+    g.bench_function("intrinsic (Retinex)", |b| {
+        b.iter(|| retinex.decompose(black_box(&img)))
+    });
+    let intr = retinex.decompose(&img).unwrap_or_else(|e| panic!("{e}"));
+    let normals = ClassicalNormals::default();
+    g.bench_function("scene normals", |b| {
+        b.iter(|| normals.scene_normals(black_box(&img), &intr.shading))
+    });
+    g.bench_function("object normals", |b| {
+        b.iter(|| normals.object_normals(black_box(&img), &intr.shading, &mask))
+    });
+    let n = normals
+        .object_normals(&img, &intr.shading, &mask)
+        .unwrap_or_else(|e| panic!("{e}"));
+    g.bench_function("depth", |b| {
+        b.iter(|| NormalsIntegratedDepth.depth(black_box(&img), &n, &mask))
+    });
+    let light = Light::new(Vec3::new(-0.5, 0.4, 0.7), 0.9, 0.2);
+    g.bench_function("lambertian + composite", |b| {
+        b.iter(|| lambertian_composite(black_box(&n), &light, &mask, &intr.shading))
+    });
+    let surround = mask.map(|a| 1.0 - a);
+    g.bench_function("albedo harmonization", |b| {
+        b.iter(|| {
+            let e = estimate_edit(&intr.albedo, &mask, &intr.albedo, &surround, 0.5);
+            apply_edit_image(black_box(&intr.albedo), &e)
+        })
+    });
+    // Full-resolution output: 1 MP written from a 4x smaller working ratio.
+    let raster = Raster::from_linear_u8(&img, Transfer::Srgb);
+    let low = relight::resample::resize_rgb(&img, w / 2, h / 2);
+    let ratio = Rgb::filled(w / 2, h / 2, [1.2, 1.0, 0.8]);
+    let change = ObjectChange {
+        rect: Rect {
+            x: 0,
+            y: 0,
+            width: w,
+            height: h,
+        },
+        ratio,
+        original: low,
+    };
+    g.bench_function("full-res output (guided upsampling)", |b| {
+        b.iter(|| {
+            let mut r = raster.clone();
+            apply_change(&mut r, &mask, &change, Transfer::Srgb);
+            r
+        })
+    });
+    g.finish();
+}
+
+fn light_fit(c: &mut Criterion) {
+    let (w, h) = (512, 384);
+    let (img, _) = scene(w, h);
+    let retinex = RetinexDecomposer::default();
+    let intr = retinex.decompose(&img).unwrap_or_else(|e| panic!("{e}"));
+    let n = ClassicalNormals::default()
+        .scene_normals(&img, &intr.shading)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let valid = valid_pixels(&img, None);
+    c.bench_function("light fit 512x384", |b| {
+        b.iter(|| fit_light(black_box(&intr.shading), &n, &valid))
+    });
+}
+
+fn end_to_end(c: &mut Criterion) {
+    let shared =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/examples/composites/cone_chair");
+    let limits = relight::decode::Limits::default();
+    let (bg, comp, mask, label) = if shared.is_dir() {
+        let load = |f: &str| {
+            relight::decode::load_raster(&shared.join(f), limits).unwrap_or_else(|e| panic!("{e}"))
+        };
+        let mask = relight::decode::load_mask(&shared.join("mask.png"), limits)
+            .unwrap_or_else(|e| panic!("{e}"));
+        (
+            load("bg.jpeg"),
+            load("composite.png"),
+            mask,
+            "harmonize cone_chair 1333x2000",
+        )
+    } else {
+        eprintln!("../shared/examples absent: end-to-end bench on a generated 2000x1333 composite");
+        let (img, mask) = scene(2000, 1333);
+        let r = Raster::from_linear_u8(&img, Transfer::Srgb);
+        (r.clone(), r, mask, "harmonize generated 2000x1333")
+    };
+    let stages = Stages::default();
+    let opts = Options::default();
+    let mut g = c.benchmark_group("end to end");
+    g.sample_size(10);
+    g.bench_function(label, |b| {
+        b.iter(|| {
+            harmonize(
+                &stages,
+                &bg,
+                &comp,
+                &mask,
+                LightOverride::default(),
+                AlbedoMode::default(),
+                &opts,
+            )
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, stages_at_1mp, light_fit, end_to_end);
+criterion_main!(benches);

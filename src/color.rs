@@ -5,18 +5,13 @@
 //! paper's plain power curve (`--gamma 2.2`).
 
 /// How 8/16-bit values map to linear light.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum Transfer {
     /// The IEC 61966-2-1 sRGB curve (linear toe, 2.4 power).
+    #[default]
     Srgb,
     /// A pure power curve `linear = encoded^gamma`.
     Gamma(f32),
-}
-
-impl Default for Transfer {
-    fn default() -> Self {
-        Transfer::Srgb
-    }
 }
 
 impl Transfer {

@@ -35,21 +35,21 @@ impl Default for Limits {
 /// Opens and decodes `path` with `limits`, applying EXIF orientation.
 pub fn decode_image(path: &Path, limits: Limits) -> Result<DynamicImage> {
     let reader = ImageReader::open(path)
-        .map_err(|source| Error::Read {
+        .map_err(|io| Error::Read {
             path: path.to_owned(),
-            source,
+            io,
         })?
         .with_guessed_format()
-        .map_err(|source| Error::Read {
+        .map_err(|io| Error::Read {
             path: path.to_owned(),
-            source,
+            io,
         })?;
     let mut reader = reader;
     let mut l = image::Limits::default();
     l.max_image_width = Some(limits.max_side);
     l.max_image_height = Some(limits.max_side);
     l.max_alloc = Some(limits.max_alloc);
-    reader.limits(l);
+    reader.limits(l.clone());
     let mut decoder = reader.into_decoder().map_err(|e| image_error(path, e))?;
     let (w, h) = decoder.dimensions();
     if w == 0 || h == 0 {
@@ -59,6 +59,11 @@ pub fn decode_image(path: &Path, limits: Limits) -> Result<DynamicImage> {
             height: h,
         });
     }
+    // `into_decoder` checks the dimensions only; the pixel buffer that
+    // `from_decoder` allocates is checked against `max_alloc` here, before it
+    // exists (as `ImageReader::decode` does).
+    l.reserve(decoder.total_bytes())
+        .map_err(|e| image_error(path, e))?;
     let orientation = decoder
         .orientation()
         .unwrap_or(image::metadata::Orientation::NoTransforms);
@@ -81,7 +86,7 @@ fn image_error(path: &Path, e: ImageError) -> Error {
                     reason: "truncated file".into(),
                 }
             } else {
-                Error::Read { path, source }
+                Error::Read { path, io: source }
             }
         }
         ImageError::Unsupported(u) => Error::Decode {

@@ -166,7 +166,7 @@ impl DepthEstimator for NormalsIntegratedDepth {
                 });
         }
         let (lo, hi) = depth.min_max();
-        if !(hi - lo > 1e-6) || !lo.is_finite() || !hi.is_finite() {
+        if !lo.is_finite() || !hi.is_finite() || hi - lo <= 1e-6 {
             return Ok(Plane::filled(w, h, 0.5));
         }
         Ok(depth.map(|d| ((d - lo) / (hi - lo)).clamp(0.0, 1.0)))
@@ -201,9 +201,7 @@ mod tests {
         let n = ClassicalNormals::default()
             .object_normals(&img, &s, &m)
             .unwrap();
-        let d = NormalsIntegratedDepth::default()
-            .depth(&img, &n, &m)
-            .unwrap();
+        let d = NormalsIntegratedDepth.depth(&img, &n, &m).unwrap();
         assert!(d
             .data
             .iter()
@@ -224,7 +222,7 @@ mod tests {
         let floor = Normals::filled(w, h, Vec3::new(0.0, 0.8, 0.6));
         let none = Plane::filled(w, h, 0.0);
         let img = Rgb::filled(w, h, [0.4; 3]);
-        let e = NormalsIntegratedDepth::default();
+        let e = NormalsIntegratedDepth;
         let d = e.depth(&img, &floor, &none).unwrap();
         assert!(d.get(5, h - 1) > d.get(5, 0) + 0.9);
         // A plane whose normal points right rises toward the left.
@@ -235,7 +233,7 @@ mod tests {
 
     #[test]
     fn constant_and_degenerate_inputs() {
-        let e = NormalsIntegratedDepth::default();
+        let e = NormalsIntegratedDepth;
         for (w, h) in [(0, 0), (1, 1), (5, 1), (1, 5), (12, 9)] {
             let img = Rgb::filled(w, h, [0.4; 3]);
             let n = Normals::filled(w, h, Vec3::Z);

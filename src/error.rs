@@ -7,11 +7,8 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// The file could not be opened or read.
-    #[error("cannot read file ({source}): {}", path.display())]
-    Read {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    #[error("cannot read file ({io}): {}", path.display())]
+    Read { path: PathBuf, io: std::io::Error },
     /// The bytes are not a valid image of a supported format (corrupt, truncated, unknown).
     #[error("cannot decode image ({reason}): {}", path.display())]
     Decode { path: PathBuf, reason: String },

@@ -10,6 +10,9 @@
 //! the optimum (the problem is a convex QP; its minimiser is the unconstrained
 //! minimiser of the face it lies on). No iterative optimiser is involved.
 
+// Small dense matrix code reads best with explicit indices.
+#![allow(clippy::needless_range_loop)]
+
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -206,7 +209,7 @@ fn solve_bounded(m: &[[f64; 4]; 4], b: &[f64; 4]) -> [f64; 4] {
     let mut best: Option<([f64; 4], f64)> = None;
     for fixed in [[false, false], [true, false], [false, true], [true, true]] {
         let free: Vec<usize> = (0..4)
-            .filter(|&i| !(i == 2 && fixed[0]) && !(i == 3 && fixed[1]))
+            .filter(|&i| (i != 2 || !fixed[0]) && (i != 3 || !fixed[1]))
             .collect();
         let n = free.len();
         let mut a = [[0.0f64; 5]; 4];

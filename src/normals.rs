@@ -5,8 +5,8 @@
 //! mask, so normals lie in the image plane at the silhouette and face the
 //! viewer in the middle) plus a small relief from its own shading; a scene's
 //! normals come from a ground-plane layout prior (frontal wall above a
-//! detected horizontal junction, a floor facing up below it) plus a linear
-//! shape-from-shading detail term. Image rows go down, camera y goes up:
+//! detected horizontal junction, a floor facing up below it), optionally with
+//! a linear shape-from-shading detail term. Image rows go down, camera y goes up:
 //! a height field `h(x, row)` has the normal `normalize(-dh/dx, +dh/drow, 1)`.
 
 use glam::{Quat, Vec3};
@@ -33,11 +33,13 @@ pub enum Inflation {
     /// `h = sqrt(d (2R - d))` of the Euclidean distance `d` to the silhouette
     /// (`R` its maximum), medial-axis creases smoothed: exact for a disc (a
     /// sphere) and for a long band (a cylinder seen side-on).
-    #[default]
     Distance,
     /// `h = sqrt(4u)` where `-lap(u) = 1` inside the mask and `u = 0` outside
     /// (Johnston's "Lumo" style inflation): exact for discs and ellipses
     /// (spheres and ellipsoids), smooth everywhere, rounder on long shapes.
+    /// The default: about 1.3 degrees lower mean error than `Distance` on
+    /// `synthetic::standard_set()` (tests/estimators.rs).
+    #[default]
     Poisson,
 }
 
@@ -68,20 +70,30 @@ pub struct ClassicalNormals {
     /// Fraction of the columns (0..1) a horizontal edge must cross to be taken
     /// as the wall/floor junction.
     pub horizon_min_score: f32,
-    /// Strength of the linear shape-from-shading detail in scenes (0 = layout only).
+    /// Strength of the linear shape-from-shading detail in scenes (0 = layout
+    /// only, the default: on `synthetic::standard_set()` the detail raised the
+    /// scene-normal error from 4.0 to 4.6..10 degrees and did not improve the
+    /// fitted light direction, because its light tilt and amplitude are only
+    /// as good as the Retinex shading they are read from).
     pub sfs_strength: f32,
+    /// Scale (fraction of the short side) of the local mean that shading deviations are measured from.
+    pub sfs_scale: f32,
+    /// Project the shape-from-shading slopes onto an integrable height field.
+    pub sfs_integrable: bool,
 }
 
 impl Default for ClassicalNormals {
     fn default() -> Self {
         Self {
-            inflation: Inflation::Distance,
+            inflation: Inflation::Poisson,
             crease_smoothing: 0.15,
             detail: 0.02,
             detail_sigma: 2.0,
             floor_pitch_deg: 30.0,
             horizon_min_score: 0.5,
-            sfs_strength: 0.5,
+            sfs_strength: 0.0,
+            sfs_scale: 0.08,
+            sfs_integrable: true,
         }
     }
 }
@@ -470,7 +482,7 @@ impl ClassicalNormals {
             return (zero.clone(), zero);
         }
         let (cx, cy) = ((sx / norm) as f32, (sy / norm) as f32);
-        let sigma = 0.08 * w.min(h) as f32;
+        let sigma = self.sfs_scale * w.min(h) as f32;
         let local = filter::masked_blur(log_s, region, sigma.max(1.0), 0.0);
         let k = self.sfs_strength;
         // A normal tilted by `dev` toward (cx, cy): -dh/dx = dev cx, +dh/drow = dev cy.
@@ -497,6 +509,9 @@ impl ClassicalNormals {
             height: h,
             data: dev.iter().map(|d| d * cy).collect(),
         };
+        if !self.sfs_integrable {
+            return (gx, gy);
+        }
         let hgt = crate::poisson::integrate_gradients(&gx, &gy);
         // Slopes of the integrable height, kept inside the region.
         let mut px = Plane::filled(w, h, 0.0);
@@ -532,10 +547,14 @@ impl NormalsEstimator for ClassicalNormals {
     /// topmost horizontal edge that crosses most columns
     /// ([`detect_horizon`](ClassicalNormals::detect_horizon)), and a floor with
     /// normal [`floor_normal`](ClassicalNormals::floor_normal) below it;
-    /// without such an edge the whole photo is taken as frontal. On each part,
-    /// Pentland's linear shape from shading adds the tilt that the shading's
-    /// deviation from its local mean implies (light tilt from the mean shading
-    /// gradient, slant assumed 45 degrees). Fails on side walls, ceilings,
+    /// without such an edge the whole photo is taken as frontal. When
+    /// [`sfs_strength`](ClassicalNormals::sfs_strength) is above 0, on each
+    /// part Pentland's linear shape from shading adds the tilt that the
+    /// shading's deviation from its local mean implies (light tilt from the
+    /// mean shading gradient, slant assumed 45 degrees). With the layout alone
+    /// the normals take two values, so a light fit can tell the vertical light
+    /// component from the frontal one but not the horizontal one nor ambient
+    /// from frontal light; objects in the photo are not seen. Fails on side walls, ceilings,
     /// tilted cameras (the junction must be horizontal), floors whose tile or
     /// plank rows are stronger than the junction, scenes without a floor
     /// (close-ups, landscapes with hills), and where albedo leaks into shading
@@ -779,5 +798,38 @@ mod tests {
         let n = est.scene_normals(&s.image, &s.shading).unwrap();
         assert!(n.get(0, 119).y > 0.5);
         assert!(n.get(0, 0).z > 0.9);
+    }
+
+    /// `cargo test --release --lib timing -- --ignored --nocapture`
+    #[test]
+    #[ignore = "timing; run in release"]
+    fn timing_1mp() {
+        let s = crate::synthetic::scene(
+            crate::synthetic::SceneKind::Blob,
+            1216,
+            832,
+            Vec3::new(0.5, 0.5, 0.7),
+            0.2,
+            5,
+        );
+        let est = ClassicalNormals::default();
+        let t = std::time::Instant::now();
+        let n = est.object_normals(&s.image, &s.shading, &s.mask).unwrap();
+        let t_obj = t.elapsed();
+        let t = std::time::Instant::now();
+        let d = crate::depth::DepthEstimator::depth(
+            &crate::depth::NormalsIntegratedDepth,
+            &s.image,
+            &n,
+            &s.mask,
+        )
+        .unwrap();
+        eprintln!(
+            "object_normals (incl. scene normals) {:.1?}, depth {:.1?} at {}x{}",
+            t_obj,
+            t.elapsed(),
+            d.width,
+            d.height
+        );
     }
 }

@@ -370,6 +370,33 @@ pub fn harmonize(
     })
 }
 
+/// The files [`Harmonization::write_layers`] writes, so front ends can check
+/// them against inputs and outputs before any work.
+pub const LAYER_FILES: [&str; 22] = [
+    "albedo.png",
+    "albedo.exr",
+    "shading.png",
+    "shading.exr",
+    "normals.png",
+    "depth.png",
+    "mask.png",
+    "lambertian.png",
+    "lambertian.exr",
+    "refined_shading.png",
+    "refined_shading.exr",
+    "harmonized_albedo.png",
+    "harmonized_albedo.exr",
+    "composite.png",
+    "bg_albedo.png",
+    "bg_albedo.exr",
+    "bg_shading.png",
+    "bg_shading.exr",
+    "bg_normals.png",
+    "bg_valid.png",
+    "light.json",
+    "layers.json",
+];
+
 /// Where the object layers sit in the composite, written next to them.
 #[derive(Debug, serde::Serialize)]
 struct LayersInfo<'a> {

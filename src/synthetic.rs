@@ -327,7 +327,7 @@ pub fn scene(
     ambient: f32,
     seed: u64,
 ) -> Scene {
-    let mut rng = SplitMix64::new(seed ^ 0x5EED_0F_5CE7E);
+    let mut rng = SplitMix64::new(seed ^ 0x05EE_D0F5_CE7E);
     let (wf, hf) = (width.max(1) as f32, height.max(1) as f32);
     let pitch = rng.range(20.0, 45.0).to_radians();
     let horizon_y = hf * (0.5 - rng.range(0.4, 0.6));
@@ -413,7 +413,10 @@ pub fn scene(
         Vec3::new(1.2 * r, 2.0 * r, 1.2 * r),
         3,
     );
-    let (ph1, ph2) = (rng.range(0.0, 6.28), rng.range(0.0, 6.28));
+    let (ph1, ph2) = (
+        rng.range(0.0, std::f32::consts::TAU),
+        rng.range(0.0, std::f32::consts::TAU),
+    );
     let (lam1, lam2) = (rng.range(0.5, 0.9) * wf, rng.range(0.5, 0.9) * hf);
     let wall_base = 0;
     let floor_base = 4;
@@ -531,6 +534,13 @@ pub fn scene(
 /// to 1.3 (some pixels above 1) and ambient 0.05 to 0.5.
 #[must_use]
 pub fn standard_set() -> Vec<Scene> {
+    standard_set_at(256, 192)
+}
+
+/// The scenes of [`standard_set`] rendered at `width x height` (the same
+/// geometry, lights and patterns, scaled), for resolution studies and benchmarks.
+#[must_use]
+pub fn standard_set_at(width: usize, height: usize) -> Vec<Scene> {
     let lights: [(SceneKind, [f32; 3], f32, f32); 8] = [
         (SceneKind::Sphere, [0.5, 0.5, 0.7], 1.0, 0.2),
         (SceneKind::Box, [-0.6, 0.4, 0.7], 1.0, 0.1),
@@ -546,7 +556,7 @@ pub fn standard_set() -> Vec<Scene> {
         .enumerate()
         .map(|(i, &(kind, dir, strength, ambient))| {
             let l = Vec3::from(dir).normalize() * strength;
-            scene(kind, 256, 192, l, ambient, 1000 + i as u64)
+            scene(kind, width, height, l, ambient, 1000 + i as u64)
         })
         .collect()
 }
@@ -570,8 +580,8 @@ mod tests {
                 assert!((n.length() - 1.0).abs() < 1e-3);
                 assert!(a.iter().all(|&v| (0.02..=0.95).contains(&v)));
                 assert!((sh - (n.dot(l).max(0.0) + 0.2)).abs() < 1e-5);
-                for c in 0..3 {
-                    assert_eq!(s.image.data[i][c], a[c] * sh);
+                for (v, a) in s.image.data[i].iter().zip(a) {
+                    assert_eq!(*v, a * sh);
                 }
                 assert!((0.0..=1.0).contains(&s.mask.data[i]));
             }

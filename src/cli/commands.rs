@@ -136,6 +136,40 @@ fn check_json_output(out: &Path, inputs: &[&Path]) -> Result<()> {
     Ok(())
 }
 
+/// Refuses a `--layers` folder where a layer file would replace an input (DESIGN §7).
+/// Refuses a `--layers` folder where a layer file would replace an input or
+/// one of the other outputs (DESIGN §7).
+fn check_layers(dir: &Path, inputs: &[&Path], outputs: &[&Path]) -> Result<()> {
+    for name in relight::pipeline::LAYER_FILES {
+        let layer = dir.join(name);
+        check_not_input(&layer, inputs)?;
+        if outputs.iter().any(|o| same_destination(o, &layer)) {
+            bail!(
+                "--layers would overwrite this output with its {name} layer: {}",
+                layer.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Whether two paths, existing or not, name the same file (folders resolved, names compared).
+fn same_destination(a: &Path, b: &Path) -> bool {
+    let resolve = |p: &Path| {
+        let dir = p
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        std::fs::canonicalize(dir)
+            .ok()
+            .zip(p.file_name().map(|n| n.to_owned()))
+    };
+    match (resolve(a), resolve(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => a == b,
+    }
+}
+
 struct Job<'a> {
     bg: &'a Path,
     composite: &'a Path,
@@ -178,6 +212,10 @@ fn run_job(
     check_output(job.out, &inputs)?;
     if let Some(l) = job.light_json {
         check_json_output(l, &inputs)?;
+    }
+    if let Some(dir) = job.layers {
+        let outputs: Vec<&Path> = std::iter::once(job.out).chain(job.light_json).collect();
+        check_layers(dir, &inputs, &outputs)?;
     }
     let t0 = Instant::now();
     let bg = load_raster(job.bg, opts.limits)?;
@@ -271,9 +309,9 @@ fn batch(
     opts: &Options,
     verbose: bool,
 ) -> Result<()> {
-    let entries = std::fs::read_dir(input).map_err(|source| Error::Read {
+    let entries = std::fs::read_dir(input).map_err(|io| Error::Read {
         path: input.to_owned(),
-        source,
+        io,
     })?;
     let mut dirs: Vec<PathBuf> = entries
         .filter_map(|e| e.ok())
@@ -344,6 +382,12 @@ fn compose_cmd(a: &ComposeArgs, verbose: bool) -> Result<()> {
     check_output(&a.out, &inputs)?;
     if let Some(l) = &a.light_json {
         check_json_output(l, &inputs)?;
+    }
+    if let Some(dir) = &a.layers {
+        let outputs: Vec<&Path> = std::iter::once(a.out.as_path())
+            .chain(a.light_json.as_deref())
+            .collect();
+        check_layers(dir, &inputs, &outputs)?;
     }
     let t0 = Instant::now();
     let bg = load_raster(&a.bg, opts.limits)?;

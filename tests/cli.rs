@@ -1,0 +1,285 @@
+//! Behaviour of the command line on small generated scenes: the commands,
+//! their outputs, exit codes and the layer files.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use image::{Rgb, RgbImage, Rgba, RgbaImage};
+
+fn relight(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_relight"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A 96x64 background lit from the left, a composite with a flat grey square, its mask.
+fn scene(dir: &Path) {
+    let bg = RgbImage::from_fn(96, 64, |x, y| {
+        let v = (200.0 - x as f32 * 1.2 + (y % 8) as f32) as u8;
+        Rgb([v, (f32::from(v) * 0.9) as u8, (f32::from(v) * 0.8) as u8])
+    });
+    bg.save(dir.join("bg.png")).unwrap();
+    let mut comp = bg.clone();
+    let mut mask = image::GrayImage::new(96, 64);
+    for y in 20..44 {
+        for x in 36..60 {
+            comp.put_pixel(x, y, Rgb([120, 140, 160]));
+            mask.put_pixel(x, y, image::Luma([255]));
+        }
+    }
+    comp.save(dir.join("composite.png")).unwrap();
+    mask.save(dir.join("mask.png")).unwrap();
+}
+
+#[test]
+fn no_arguments_prints_usage() {
+    let out = relight(&[]);
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("relight harmonize"));
+}
+
+#[test]
+fn help_explains_every_flag() {
+    for cmd in ["harmonize", "compose", "estimate-light"] {
+        let out = relight(&[cmd, "--help"]);
+        assert!(out.status.success());
+        let text = String::from_utf8_lossy(&out.stdout);
+        for line in text.lines().filter(|l| l.trim_start().starts_with("--")) {
+            assert!(
+                line.trim().contains("  "),
+                "{cmd}: flag without help: {line}"
+            );
+        }
+    }
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    assert_eq!(
+        relight(&["harmonize", "--bg", "x.png"]).status.code(),
+        Some(2)
+    );
+    assert_eq!(
+        relight(&["compose", "--bg", "a", "--fg", "b", "--out", "c.png", "--scale", "-1"])
+            .status
+            .code(),
+        Some(2)
+    );
+    assert_eq!(relight(&["frobnicate"]).status.code(), Some(2));
+}
+
+#[test]
+fn harmonize_writes_output_light_and_layers() {
+    let dir = tempfile::tempdir().unwrap();
+    scene(dir.path());
+    let d = dir.path();
+    let out = d.join("out.png");
+    let layers = d.join("layers");
+    let light = d.join("light.json");
+    let r = relight(&[
+        "harmonize",
+        "--bg",
+        s(&d.join("bg.png")),
+        "--composite",
+        s(&d.join("composite.png")),
+        "--mask",
+        s(&d.join("mask.png")),
+        "--out",
+        s(&out),
+        "--light-json",
+        s(&light),
+        "--layers",
+        s(&layers),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let img = image::open(&out).unwrap();
+    assert_eq!((img.width(), img.height()), (96, 64));
+    for f in [
+        "albedo.png",
+        "albedo.exr",
+        "shading.png",
+        "shading.exr",
+        "normals.png",
+        "depth.png",
+        "mask.png",
+        "lambertian.png",
+        "refined_shading.png",
+        "harmonized_albedo.png",
+        "composite.png",
+        "bg_albedo.png",
+        "bg_shading.exr",
+        "bg_normals.png",
+        "light.json",
+        "layers.json",
+    ] {
+        assert!(layers.join(f).is_file(), "missing layer {f}");
+    }
+    let normals = image::open(layers.join("normals.png")).unwrap();
+    assert_eq!(normals.color(), image::ColorType::Rgb16);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&light).unwrap()).unwrap();
+    assert!(
+        json["direction"].is_array() && json["strength"].is_number() && json["ambient"].is_number()
+    );
+}
+
+#[test]
+fn manual_light_changes_the_object_only() {
+    let dir = tempfile::tempdir().unwrap();
+    scene(dir.path());
+    let d = dir.path();
+    let run = |light: &str, out: &Path| {
+        let r = relight(&[
+            "harmonize",
+            "--bg",
+            s(&d.join("bg.png")),
+            "--composite",
+            s(&d.join("composite.png")),
+            "--mask",
+            s(&d.join("mask.png")),
+            "--out",
+            s(out),
+            "--light",
+            light,
+            "--ambient",
+            "0.1",
+            "--no-albedo",
+        ]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        image::open(out).unwrap().to_rgb8()
+    };
+    let left = run("-0.9,0,0.4", &d.join("l.png"));
+    let right = run("0.9,0,0.4", &d.join("r.png"));
+    // Outside the square both equal the input; inside they differ.
+    let input = image::open(d.join("composite.png")).unwrap().to_rgb8();
+    assert_eq!(left.get_pixel(5, 5), input.get_pixel(5, 5));
+    assert_eq!(right.get_pixel(90, 60), input.get_pixel(90, 60));
+    let inside_differs =
+        (20..44).any(|y| (36..60).any(|x| left.get_pixel(x, y) != right.get_pixel(x, y)));
+    assert!(inside_differs, "the light direction had no effect");
+}
+
+#[test]
+fn compose_places_an_rgba_object() {
+    let dir = tempfile::tempdir().unwrap();
+    scene(dir.path());
+    let d = dir.path();
+    let fg = RgbaImage::from_fn(20, 30, |x, y| {
+        let inside = (x as i32 - 10).pow(2) * 9 + (y as i32 - 15).pow(2) * 4 < 900;
+        Rgba([200, 80, 60, if inside { 255 } else { 0 }])
+    });
+    fg.save(d.join("fg.png")).unwrap();
+    let out = d.join("c.png");
+    let r = relight(&[
+        "compose",
+        "--bg",
+        s(&d.join("bg.png")),
+        "--fg",
+        s(&d.join("fg.png")),
+        "--at",
+        "30,30",
+        "--scale",
+        "1.5",
+        "--out",
+        s(&out),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let img = image::open(&out).unwrap().to_rgb8();
+    let bg = image::open(d.join("bg.png")).unwrap().to_rgb8();
+    assert_eq!(img.get_pixel(90, 5), bg.get_pixel(90, 5));
+    assert_ne!(img.get_pixel(30, 30), bg.get_pixel(30, 30));
+    // Placed wholly outside the frame is an input error.
+    let r = relight(&[
+        "compose",
+        "--bg",
+        s(&d.join("bg.png")),
+        "--fg",
+        s(&d.join("fg.png")),
+        "--at",
+        "-500,30",
+        "--out",
+        s(&d.join("x.png")),
+    ]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(!d.join("x.png").exists());
+}
+
+#[test]
+fn estimate_light_prints_json() {
+    let dir = tempfile::tempdir().unwrap();
+    scene(dir.path());
+    let r = relight(&[
+        "estimate-light",
+        "--image",
+        s(&dir.path().join("bg.png")),
+        "--json",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let d: Vec<f64> = json["direction"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!((d.iter().map(|v| v * v).sum::<f64>().sqrt() - 1.0).abs() < 1e-4);
+    assert!(json["ambient"].as_f64().unwrap() >= 0.0);
+}
+
+#[test]
+fn estimate_light_with_given_normals() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // A sphere lit from the upper left, with its exact normals.
+    let (w, h) = (64u32, 64u32);
+    let l = glam::Vec3::new(-0.5, 0.5, 0.7).normalize();
+    let mut img = RgbImage::new(w, h);
+    let mut nimg = image::ImageBuffer::<Rgb<u16>, Vec<u16>>::new(w, h);
+    for y in 0..h {
+        for x in 0..w {
+            let u = (x as f32 + 0.5) / w as f32 * 2.0 - 1.0;
+            let v = 1.0 - (y as f32 + 0.5) / h as f32 * 2.0;
+            // A black surround: it falls outside the light fit's valid pixels,
+            // so the fit sees the sphere only (Retinex keeps its smooth shading).
+            let inside = u * u + v * v < 1.0;
+            let n = if inside {
+                glam::Vec3::new(u, v, (1.0 - u * u - v * v).sqrt())
+            } else {
+                glam::Vec3::Z
+            };
+            let shade = if inside { 0.6 * n.dot(l) + 0.2 } else { 0.0 };
+            let e = relight::color::encode_u8(relight::color::Transfer::Srgb, shade * 0.8);
+            img.put_pixel(x, y, Rgb([e, e, e]));
+            nimg.put_pixel(
+                x,
+                y,
+                Rgb([n.x, n.y, n.z].map(|c| ((c + 1.0) * 0.5 * 65535.0).round() as u16)),
+            );
+        }
+    }
+    img.save(d.join("sphere.png")).unwrap();
+    nimg.save(d.join("normals.png")).unwrap();
+    let r = relight(&[
+        "estimate-light",
+        "--image",
+        s(&d.join("sphere.png")),
+        "--normals",
+        s(&d.join("normals.png")),
+        "--json",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let dir: Vec<f32> = json["direction"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap() as f32)
+        .collect();
+    let angle = glam::Vec3::from_slice(&dir).angle_between(l).to_degrees();
+    assert!(angle < 10.0, "light off by {angle} degrees: {dir:?}");
+}
