@@ -296,8 +296,9 @@ impl RetinexDecomposer {
         ))
     }
 
-    /// Shading part of the gradients `g` (one direction; `stride` 1 for x,
-    /// `w` for rows) given the chromaticity changes `dc` along them.
+    /// Replaces the raw gradients `g` (along x when `along_x`, else along rows)
+    /// by their shading parts, given the chromaticity changes `dc` across them;
+    /// returns the shading weights in [0,1] (1 - albedo weight).
     fn classify(&self, g: &mut [f32], dc: &[f32], w: usize, h: usize, along_x: bool) -> Vec<f32> {
         let raw = g.to_vec();
         let mut weight = vec![0.0f32; g.len()];
