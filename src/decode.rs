@@ -172,8 +172,14 @@ pub fn load_mask(path: &Path, limits: Limits) -> Result<Plane> {
     let data: Vec<f32> = if alpha_varies {
         rgba.pixels().map(|p| p.0[3].clamp(0.0, 1.0)).collect()
     } else {
+        // Grey pixels keep their exact value (the weighted sum of three equal
+        // values can round below it, so a white RGB mask would not be exactly 1).
         rgba.pixels()
-            .map(|p| (0.2126 * p.0[0] + 0.7152 * p.0[1] + 0.0722 * p.0[2]).clamp(0.0, 1.0))
+            .map(|p| {
+                let [r, g, b, _] = p.0;
+                let v = if r == g && g == b { r } else { 0.2126 * r + 0.7152 * g + 0.0722 * b };
+                v.clamp(0.0, 1.0)
+            })
             .collect()
     };
     Plane::from_vec(w, h, data).ok_or_else(|| Error::Decode {

@@ -40,6 +40,18 @@ impl Default for AlbedoEdit {
     }
 }
 
+/// Bounds of the automatic estimate (hand-set edits are not bounded): an
+/// automatic edit must never be drastic, because the statistics of a small or
+/// uniform object (a white chair has almost no spread of albedo) say little.
+/// White-balance gain per channel, at most this factor either way.
+pub const AUTO_MAX_GAIN: f32 = 1.4;
+/// Tone-curve exponent, at most this factor either way.
+pub const AUTO_MAX_CURVE: f32 = 1.3;
+/// Exposure change, at most this many stops either way.
+pub const AUTO_MAX_STOPS: f32 = 1.5;
+/// Saturation multiplier, at most this factor either way.
+pub const AUTO_MAX_SATURATION: f32 = 1.5;
+
 /// Statistics of an albedo region used for matching.
 #[derive(Clone, Copy, Debug)]
 struct Stats {
@@ -108,18 +120,20 @@ pub fn estimate_edit(
     let mut wb = [0, 1, 2].map(|c| {
         ((bg.geo[c] / lb) / (fg.geo[c] / lf))
             .powf(k)
-            .clamp(0.5, 2.0)
+            .clamp(1.0 / AUTO_MAX_GAIN, AUTO_MAX_GAIN)
     });
     let lw = luminance(wb);
     wb = wb.map(|g| g / lw);
     // Tone curve: match the spread of log luminance.
     let curve = if fg.log_spread > 1e-3 {
-        (bg.log_spread / fg.log_spread).powf(k).clamp(0.5, 2.0)
+        (bg.log_spread / fg.log_spread)
+            .powf(k)
+            .clamp(1.0 / AUTO_MAX_CURVE, AUTO_MAX_CURVE)
     } else {
         1.0
     };
     // Exposure: match the geometric-mean luminance.
-    let exposure = (k * (lb / lf).log2()).clamp(-3.0, 3.0);
+    let exposure = (k * (lb / lf).log2()).clamp(-AUTO_MAX_STOPS, AUTO_MAX_STOPS);
     let mut edit = AlbedoEdit {
         white_balance: wb,
         curve,
@@ -131,7 +145,9 @@ pub fn estimate_edit(
     // (white balance already moves the chroma).
     if let Some(edited) = stats(&apply_edit_image(object, &edit), object_weight) {
         if edited.chroma > 1e-3 {
-            edit.saturation = (bg.chroma / edited.chroma).powf(k).clamp(0.25, 2.0);
+            edit.saturation = (bg.chroma / edited.chroma)
+                .powf(k)
+                .clamp(1.0 / AUTO_MAX_SATURATION, AUTO_MAX_SATURATION);
         }
     }
     edit

@@ -316,6 +316,8 @@ pub fn render_full(
 pub struct LightOverride {
     /// The light vector `l` (direction scaled by strength).
     pub direction: Option<Vec3>,
+    /// The directional strength `|l|`, applied after `direction`.
+    pub strength: Option<f32>,
     /// The ambient term.
     pub ambient: Option<f32>,
 }
@@ -326,6 +328,9 @@ impl LightOverride {
     pub fn apply(&self, mut light: Light) -> Light {
         if let Some(d) = self.direction {
             light.direction = d;
+        }
+        if let Some(s) = self.strength {
+            light.direction = light.unit_direction() * s.max(0.0);
         }
         if let Some(c) = self.ambient {
             light.ambient = c.max(0.0);
@@ -466,5 +471,95 @@ impl Harmonization {
             ],
         };
         export::save_json(&info, &dir.join("layers.json"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::{scene, SceneKind};
+
+    #[test]
+    fn override_replaces_parts() {
+        let est = Light::new(Vec3::new(1.0, 0.0, 1.0), 2.0, 0.3);
+        let o = LightOverride {
+            direction: None,
+            strength: Some(0.5),
+            ambient: Some(0.1),
+        };
+        let l = o.apply(est);
+        assert!((l.strength() - 0.5).abs() < 1e-6);
+        assert!((l.unit_direction() - est.unit_direction()).length() < 1e-6);
+        assert_eq!(l.ambient, 0.1);
+        let o = LightOverride {
+            direction: Some(Vec3::new(0.0, 0.0, 0.7)),
+            ..Default::default()
+        };
+        assert_eq!(o.apply(est).direction, Vec3::new(0.0, 0.0, 0.7));
+        assert_eq!(LightOverride::default().apply(est), est);
+    }
+
+    #[test]
+    fn harmonize_synthetic_scene_keeps_outside_and_follows_the_light() {
+        let sc = scene(
+            SceneKind::Sphere,
+            160,
+            120,
+            Vec3::new(0.5, 0.5, 0.7),
+            0.2,
+            7,
+        );
+        let raster =
+            Raster::from_linear_u8(&sc.image.map(|p| p.map(|v| v.min(1.0))), Transfer::Srgb);
+        let stages = Stages::default();
+        let opts = Options {
+            max_size: 96,
+            ..Options::default()
+        };
+        let run = |dir: Vec3| {
+            let o = LightOverride {
+                direction: Some(dir),
+                strength: None,
+                ambient: Some(0.1),
+            };
+            harmonize(
+                &stages,
+                &raster,
+                &raster,
+                &sc.mask,
+                o,
+                AlbedoMode::Off,
+                &opts,
+            )
+            .unwrap()
+        };
+        let left = run(Vec3::new(-0.8, 0.0, 0.6));
+        let right = run(Vec3::new(0.8, 0.0, 0.6));
+        let (Raster::Rgb8(a), Raster::Rgb8(b), Raster::Rgb8(input)) =
+            (&left.composite, &right.composite, &raster)
+        else {
+            panic!("8-bit in, 8-bit out");
+        };
+        let rect = bounding_box(&sc.mask, 0.5).unwrap();
+        let (mut left_side, mut right_side) = (0.0f64, 0.0f64);
+        for (x, y, p) in input.enumerate_pixels() {
+            let i = y as usize * sc.mask.width + x as usize;
+            if sc.mask.data[i] <= 0.0 {
+                assert_eq!(p, a.get_pixel(x, y));
+                assert_eq!(p, b.get_pixel(x, y));
+            } else if sc.mask.data[i] > 0.99 {
+                // Light from the left brightens the object's left half relative to light from the right.
+                let d = f64::from(a.get_pixel(x, y).0[1]) - f64::from(b.get_pixel(x, y).0[1]);
+                if (x as usize) < rect.x + rect.width / 2 {
+                    left_side += d;
+                } else {
+                    right_side += d;
+                }
+            }
+        }
+        assert!(
+            left_side > 0.0 && right_side < 0.0,
+            "left {left_side} right {right_side}"
+        );
     }
 }

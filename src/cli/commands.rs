@@ -68,43 +68,23 @@ fn albedo_mode(a: &AlbedoArgs) -> AlbedoMode {
     }
 }
 
-/// The override from `--light`/`--ambient`; `--strength` rescales whichever light is used.
+/// The override from `--light`, `--strength` (rescales whichever light is used) and `--ambient`.
 fn light_override(l: &LightArgs) -> LightOverride {
     LightOverride {
         direction: l.light,
+        strength: l.strength,
         ambient: l.ambient,
     }
 }
 
-fn apply_strength(
-    h: &mut Harmonization,
-    stages: &Stages,
-    l: &LightArgs,
-    object_mask: &relight::buffer::Plane,
-    composite: &Raster,
-    opts: &Options,
-) -> Result<()> {
-    if let Some(s) = l.strength {
-        h.light.direction = h.light.unit_direction() * s;
-        h.relit = relight::pipeline::relight(stages, &h.object, &h.light, h_albedo_mode(h))?;
-        h.composite = relight::pipeline::render_full(
-            composite,
-            object_mask,
-            &h.object,
-            &h.relit,
-            opts.transfer,
-        );
-    }
-    Ok(())
-}
-
-fn h_albedo_mode(h: &Harmonization) -> AlbedoMode {
-    AlbedoMode::Manual(h.relit.edit)
-}
-
-/// Checks an output path before any work: known format, existing folder, not an input.
+/// Checks an image output path before any work: known format, then [`check_destination`].
 fn check_output(out: &Path, inputs: &[&Path]) -> Result<()> {
     output_format(out)?;
+    check_destination(out, inputs)
+}
+
+/// Checks an output path before any work: its folder exists and it is not an input.
+fn check_destination(out: &Path, inputs: &[&Path]) -> Result<()> {
     let dir = out
         .parent()
         .filter(|d| !d.as_os_str().is_empty())
@@ -120,23 +100,6 @@ fn check_output(out: &Path, inputs: &[&Path]) -> Result<()> {
     Ok(())
 }
 
-fn check_json_output(out: &Path, inputs: &[&Path]) -> Result<()> {
-    let dir = out
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    if !dir.is_dir() {
-        return Err(Error::Write {
-            path: out.to_owned(),
-            reason: "folder does not exist".into(),
-        }
-        .into());
-    }
-    check_not_input(out, inputs)?;
-    Ok(())
-}
-
-/// Refuses a `--layers` folder where a layer file would replace an input (DESIGN §7).
 /// Refuses a `--layers` folder where a layer file would replace an input or
 /// one of the other outputs (DESIGN §7).
 fn check_layers(dir: &Path, inputs: &[&Path], outputs: &[&Path]) -> Result<()> {
@@ -211,7 +174,7 @@ fn run_job(
     let inputs = [job.bg, job.composite, job.mask];
     check_output(job.out, &inputs)?;
     if let Some(l) = job.light_json {
-        check_json_output(l, &inputs)?;
+        check_destination(l, &inputs)?;
     }
     if let Some(dir) = job.layers {
         let outputs: Vec<&Path> = std::iter::once(job.out).chain(job.light_json).collect();
@@ -224,7 +187,7 @@ fn run_job(
     check_mask(&mask, composite.width(), composite.height(), job.mask)?;
     let t_decode = t0.elapsed();
     let stages = Stages::default();
-    let mut h = harmonize(
+    let h = harmonize(
         &stages,
         &bg,
         &composite,
@@ -233,7 +196,6 @@ fn run_job(
         albedo_mode(albedo),
         opts,
     )?;
-    apply_strength(&mut h, &stages, light, &mask, &composite, opts)?;
     let t_run = t0.elapsed();
     finish(&h, &stages, job.out, job.light_json, job.layers, opts)?;
     if verbose {
@@ -381,7 +343,7 @@ fn compose_cmd(a: &ComposeArgs, verbose: bool) -> Result<()> {
     }
     check_output(&a.out, &inputs)?;
     if let Some(l) = &a.light_json {
-        check_json_output(l, &inputs)?;
+        check_destination(l, &inputs)?;
     }
     if let Some(dir) = &a.layers {
         let outputs: Vec<&Path> = std::iter::once(a.out.as_path())
@@ -425,7 +387,7 @@ fn compose_cmd(a: &ComposeArgs, verbose: bool) -> Result<()> {
     check_mask(&mask, composite.width(), composite.height(), &a.fg)?;
     let t_decode = t0.elapsed();
     let stages = Stages::default();
-    let mut h = harmonize(
+    let h = harmonize(
         &stages,
         &bg,
         &composite,
@@ -434,7 +396,6 @@ fn compose_cmd(a: &ComposeArgs, verbose: bool) -> Result<()> {
         albedo_mode(&a.albedo),
         &opts,
     )?;
-    apply_strength(&mut h, &stages, &a.light, &mask, &composite, &opts)?;
     let t_run = t0.elapsed();
     finish(
         &h,
