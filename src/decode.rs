@@ -177,7 +177,11 @@ pub fn load_mask(path: &Path, limits: Limits) -> Result<Plane> {
         rgba.pixels()
             .map(|p| {
                 let [r, g, b, _] = p.0;
-                let v = if r == g && g == b { r } else { 0.2126 * r + 0.7152 * g + 0.0722 * b };
+                let v = if r == g && g == b {
+                    r
+                } else {
+                    0.2126 * r + 0.7152 * g + 0.0722 * b
+                };
                 v.clamp(0.0, 1.0)
             })
             .collect()

@@ -127,55 +127,75 @@ pub fn fit_light(shading: &Plane, normals: &Normals, weight: &Plane) -> Result<L
             "light fit: shading, normals and weights differ in size".into(),
         ));
     }
-    // Accumulate the normal equations M theta = b with x = (nx, ny, nz, 1), in f64.
-    let zero = || ([[0.0f64; 4]; 4], [0.0f64; 4], 0.0f64, 0usize, 0.0f64);
-    let (m, b, ss, count, wsum) = shading
+    // Accumulate the normal equations M theta = b with x = (nx, ny, nz, 1), in
+    // f64, over fixed chunks summed in order, so the result does not depend on
+    // how rayon splits the work (a near-singular fit must be repeatable).
+    type Acc = ([[f64; 4]; 4], [f64; 4], f64, usize, f64);
+    const CHUNK: usize = 4096;
+    let partials: Vec<Acc> = shading
         .data
-        .par_iter()
-        .zip(&normals.data)
-        .zip(&weight.data)
-        .fold(
-            zero,
-            |(mut m, mut b, mut ss, mut n, mut ws), ((&s, nrm), &w)| {
+        .par_chunks(CHUNK)
+        .zip(normals.data.par_chunks(CHUNK))
+        .zip(weight.data.par_chunks(CHUNK))
+        .map(|((s, n), w)| {
+            let mut acc: Acc = ([[0.0; 4]; 4], [0.0; 4], 0.0, 0, 0.0);
+            for ((&s, nrm), &w) in s.iter().zip(n).zip(w) {
                 if w > 0.0 && s.is_finite() && nrm.is_finite() {
                     let x = [f64::from(nrm.x), f64::from(nrm.y), f64::from(nrm.z), 1.0];
                     let (w, s) = (f64::from(w), f64::from(s));
                     for i in 0..4 {
                         for j in i..4 {
-                            m[i][j] += w * x[i] * x[j];
+                            acc.0[i][j] += w * x[i] * x[j];
                         }
-                        b[i] += w * x[i] * s;
+                        acc.1[i] += w * x[i] * s;
                     }
-                    ss += w * s * s;
-                    n += 1;
-                    ws += w;
+                    acc.2 += w * s * s;
+                    acc.3 += 1;
+                    acc.4 += w;
                 }
-                (m, b, ss, n, ws)
-            },
-        )
-        .reduce(zero, |a, c| {
-            let mut m = a.0;
-            let mut b = a.1;
-            for i in 0..4 {
-                for j in 0..4 {
-                    m[i][j] += c.0[i][j];
-                }
-                b[i] += c.1[i];
             }
-            (m, b, a.2 + c.2, a.3 + c.3, a.4 + c.4)
-        });
+            acc
+        })
+        .collect();
+    let (mut m, mut b, mut ss, mut count, mut wsum) =
+        ([[0.0f64; 4]; 4], [0.0f64; 4], 0.0f64, 0usize, 0.0f64);
+    for p in &partials {
+        for i in 0..4 {
+            for j in 0..4 {
+                m[i][j] += p.0[i][j];
+            }
+            b[i] += p.1[i];
+        }
+        ss += p.2;
+        count += p.3;
+        wsum += p.4;
+    }
     if count < MIN_FIT_PIXELS {
         return Err(Error::Invalid(format!(
             "light fit: only {count} valid background pixels (need {MIN_FIT_PIXELS}; the image may be too dark or clipped)"
         )));
     }
-    let mut m = m;
     for i in 0..4 {
         for j in 0..i {
             m[i][j] = m[j][i];
         }
     }
-    let theta = solve_bounded(&m, &b);
+    // Where the normals leave the fit undetermined (e.g. a layout prior with
+    // only a wall and a floor says nothing about horizontal light, nor how to
+    // split frontal light from ambient), a weak Tikhonov term picks the
+    // solution nearest a neutral light: 60% of the mean shading as directional
+    // light from above-front (30 degrees up), 40% as ambient. Its weight is
+    // 1e-5 of the data's, so it does not bias directions the data determines.
+    let mean_s = b[3] / wsum.max(1e-12);
+    let prior = [0.0, 0.6 * mean_s * 0.5, 0.6 * mean_s * 0.866, 0.4 * mean_s];
+    let trace: f64 = (0..4).map(|i| m[i][i]).sum();
+    let lambda = 1e-5 * trace / 4.0 + 1e-12;
+    let (mut mp, mut bp) = (m, b);
+    for i in 0..4 {
+        mp[i][i] += lambda;
+        bp[i] += lambda * prior[i];
+    }
+    let theta = solve_bounded(&mp, &bp);
     let cost = quad_cost(&m, &b, &theta) + ss;
     let light = Light {
         direction: Vec3::new(theta[0] as f32, theta[1] as f32, theta[2] as f32),
@@ -202,10 +222,9 @@ fn quad_cost(m: &[[f64; 4]; 4], b: &[f64; 4], t: &[f64; 4]) -> f64 {
 
 /// Minimises the quadratic over `theta[2] >= 0`, `theta[3] >= 0` by enumerating active sets.
 fn solve_bounded(m: &[[f64; 4]; 4], b: &[f64; 4]) -> [f64; 4] {
-    // A tiny ridge keeps rank-deficient systems (e.g. all normals equal) solvable;
-    // it is relative to the data's scale so it does not bias well-posed fits.
-    let trace: f64 = (0..4).map(|i| m[i][i]).sum();
-    let ridge = 1e-9 * trace + 1e-12;
+    // The caller's prior term already makes the system positive definite; this
+    // guards the elimination against exact zeros only.
+    let ridge = 1e-15;
     let mut best: Option<([f64; 4], f64)> = None;
     for fixed in [[false, false], [true, false], [false, true], [true, true]] {
         let free: Vec<usize> = (0..4)
@@ -335,6 +354,34 @@ mod tests {
         let fit = fit_light(&s, &n, &Plane::filled(10, 10, 1.0)).unwrap();
         assert!((fit.light.direction.z + fit.light.ambient - 0.7).abs() < 1e-3);
         assert!(fit.light.direction.is_finite());
+    }
+
+    #[test]
+    fn underdetermined_fit_is_repeatable_and_takes_the_neutral_split() {
+        // Wall (0,0,1) above a floor tilted 30 degrees: horizontal light and
+        // the frontal/ambient split are not determined by the data.
+        let (w, h) = (200, 150);
+        let floor = Vec3::new(0.0, 0.5, 0.866).normalize();
+        let n = Normals::from_vec(
+            w,
+            h,
+            (0..w * h)
+                .map(|i| if i / w < 90 { Vec3::Z } else { floor })
+                .collect(),
+        )
+        .unwrap();
+        let s = n.map(|nn| if nn == Vec3::Z { 0.5 } else { 0.8 });
+        let wts = Plane::filled(w, h, 1.0);
+        let a = fit_light(&s, &n, &wts).unwrap();
+        for _ in 0..5 {
+            assert_eq!(fit_light(&s, &n, &wts).unwrap().light, a.light);
+        }
+        assert!(a.rms < 1e-3, "the data is still fitted: rms {}", a.rms);
+        assert!(
+            a.light.ambient > 0.05 && a.light.direction.x.abs() < 1e-3,
+            "{:?}",
+            a.light
+        );
     }
 
     #[test]

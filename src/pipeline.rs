@@ -311,6 +311,35 @@ pub fn render_full(
     out
 }
 
+/// Expresses a light fitted on the separately decomposed background in the
+/// composite's shading units. Each decomposition fixes its own scale (albedo
+/// and shading are only defined up to a factor), so the light is scaled by
+/// `k = mean(S) / mean(max(n . l, 0) + c)` over the object's surroundings in
+/// the crop (mask 0, valid pixels), clamped to [1/4, 4]: the light then
+/// reproduces, on average, the composite's own shading around the object.
+/// Unchanged when fewer than [`crate::light::MIN_FIT_PIXELS`] pixels qualify.
+#[must_use]
+pub fn match_light_scale(light: &Light, object: &ObjectAnalysis) -> Light {
+    let valid = valid_pixels(&object.image, Some(&object.mask));
+    let (mut predicted, mut observed, mut n) = (0.0f64, 0.0f64, 0usize);
+    for i in 0..valid.data.len() {
+        if valid.data[i] > 0.0 {
+            let nrm = object.normals.data[i];
+            predicted += f64::from(nrm.dot(light.direction).max(0.0) + light.ambient);
+            observed += f64::from(object.intrinsic.shading.data[i]);
+            n += 1;
+        }
+    }
+    if n < crate::light::MIN_FIT_PIXELS || predicted <= 1e-9 {
+        return *light;
+    }
+    let k = ((observed / predicted) as f32).clamp(0.25, 4.0);
+    Light {
+        direction: light.direction * k,
+        ambient: light.ambient * k,
+    }
+}
+
 /// Replaces parts of the estimated light.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct LightOverride {
@@ -346,7 +375,8 @@ pub struct Harmonization {
     pub scene: SceneAnalysis,
     pub object: ObjectAnalysis,
     pub relit: Relit,
-    /// The light actually used (estimate plus overrides).
+    /// The light actually used: the estimate in the composite's shading units
+    /// ([`match_light_scale`]) with the overrides applied.
     pub light: Light,
 }
 
@@ -363,7 +393,7 @@ pub fn harmonize(
 ) -> Result<Harmonization> {
     let scene = analyse_scene(stages, background, opts)?;
     let object = analyse_object(stages, composite, mask, opts)?;
-    let light = light_override.apply(scene.light);
+    let light = light_override.apply(match_light_scale(&scene.light, &object));
     let relit = relight(stages, &object, &light, albedo)?;
     let composite = render_full(composite, mask, &object, &relit, opts.transfer);
     Ok(Harmonization {
@@ -478,6 +508,41 @@ impl Harmonization {
 mod tests {
     use super::*;
     use crate::synthetic::{scene, SceneKind};
+
+    #[test]
+    fn light_scale_matches_the_surroundings() {
+        let (w, h) = (40, 30);
+        let mut mask = Plane::filled(w, h, 0.0);
+        mask.set(20, 15, 1.0);
+        let light = Light::new(Vec3::new(0.0, 0.5, 1.0), 0.6, 0.2);
+        let normals = Normals::filled(w, h, Vec3::Z);
+        let predicted = Vec3::Z.dot(light.direction) + light.ambient;
+        let shading = Plane::filled(w, h, 2.0 * predicted);
+        let image = Rgb::filled(w, h, [0.4; 3]);
+        let albedo = Rgb::filled(w, h, [0.4 / (2.0 * predicted); 3]);
+        let object = ObjectAnalysis {
+            rect: Rect {
+                x: 0,
+                y: 0,
+                width: w,
+                height: h,
+            },
+            image,
+            mask: mask.clone(),
+            intrinsic: Intrinsic { albedo, shading },
+            normals,
+            depth: Plane::filled(w, h, 0.5),
+        };
+        let scaled = match_light_scale(&light, &object);
+        assert!((scaled.strength() - 2.0 * light.strength()).abs() < 1e-4);
+        assert!((scaled.ambient - 2.0 * light.ambient).abs() < 1e-5);
+        // Nothing valid around the object: unchanged.
+        let dark = ObjectAnalysis {
+            image: Rgb::filled(w, h, [0.0; 3]),
+            ..object
+        };
+        assert_eq!(match_light_scale(&light, &dark), light);
+    }
 
     #[test]
     fn override_replaces_parts() {
