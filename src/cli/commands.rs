@@ -185,19 +185,39 @@ fn run_job(
     let composite = load_raster(job.composite, opts.limits)?;
     let mask = load_mask(job.mask, opts.limits)?;
     check_mask(&mask, composite.width(), composite.height(), job.mask)?;
+    let outputs = (job.out, job.light_json, job.layers);
+    harmonize_and_write(
+        &bg, &composite, &mask, outputs, light, albedo, opts, verbose, t0,
+    )
+}
+
+/// Runs the pipeline on decoded inputs, writes `(out, light_json, layers)`,
+/// and reports stages, light and timings when `verbose`. `t0` is when decoding began.
+#[allow(clippy::too_many_arguments)]
+fn harmonize_and_write(
+    bg: &Raster,
+    composite: &Raster,
+    mask: &relight::buffer::Plane,
+    (out, light_json, layers): (&Path, Option<&Path>, Option<&Path>),
+    light: &LightArgs,
+    albedo: &AlbedoArgs,
+    opts: &Options,
+    verbose: bool,
+    t0: Instant,
+) -> Result<()> {
     let t_decode = t0.elapsed();
     let stages = Stages::default();
     let h = harmonize(
         &stages,
-        &bg,
-        &composite,
-        &mask,
+        bg,
+        composite,
+        mask,
         light_override(light),
         albedo_mode(albedo),
         opts,
     )?;
     let t_run = t0.elapsed();
-    finish(&h, &stages, job.out, job.light_json, job.layers, opts)?;
+    finish(&h, &stages, out, light_json, layers, opts)?;
     if verbose {
         report(
             &h,
@@ -385,36 +405,14 @@ fn compose_cmd(a: &ComposeArgs, verbose: bool) -> Result<()> {
         );
     };
     check_mask(&mask, composite.width(), composite.height(), &a.fg)?;
-    let t_decode = t0.elapsed();
-    let stages = Stages::default();
-    let h = harmonize(
-        &stages,
-        &bg,
-        &composite,
-        &mask,
-        light_override(&a.light),
-        albedo_mode(&a.albedo),
-        &opts,
-    )?;
-    let t_run = t0.elapsed();
-    finish(
-        &h,
-        &stages,
-        &a.out,
+    let outputs = (
+        a.out.as_path(),
         a.light_json.as_deref(),
         a.layers.as_deref(),
-        &opts,
-    )?;
-    if verbose {
-        report(
-            &h,
-            &stages,
-            t_decode.as_secs_f64(),
-            t_run.as_secs_f64(),
-            t0.elapsed().as_secs_f64(),
-        );
-    }
-    Ok(())
+    );
+    harmonize_and_write(
+        &bg, &composite, &mask, outputs, &a.light, &a.albedo, &opts, verbose, t0,
+    )
 }
 
 /// The object's own mask must match the object photo and select something.
