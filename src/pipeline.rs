@@ -281,7 +281,8 @@ pub fn relight(
     let edited = apply_edit_image(a, &edit);
     let harmonized = blend_rgb(&edited, a, &object.mask);
     let result = recombine(&harmonized, &refined);
-    let ratio = change_ratio(&recombine(&edited, &refined), &recombine(a, s));
+    // The decomposition satisfies A * S == I, so the old value is the crop itself.
+    let ratio = change_ratio(&recombine(&edited, &refined), &object.image);
     Ok(Relit {
         lambertian,
         refined,

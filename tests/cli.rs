@@ -119,6 +119,18 @@ fn harmonize_writes_output_light_and_layers() {
     ] {
         assert!(layers.join(f).is_file(), "missing layer {f}");
     }
+    // The folder holds exactly the files the CLI checks before writing.
+    let mut written: Vec<String> = std::fs::read_dir(&layers)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    written.sort();
+    let mut expected: Vec<String> = relight::pipeline::LAYER_FILES
+        .iter()
+        .map(|f| f.to_string())
+        .collect();
+    expected.sort();
+    assert_eq!(written, expected);
     let normals = image::open(layers.join("normals.png")).unwrap();
     assert_eq!(normals.color(), image::ColorType::Rgb16);
     let json: serde_json::Value =
