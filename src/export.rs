@@ -176,6 +176,36 @@ pub fn save_exr_gray(plane: &Plane, path: &Path) -> Result<()> {
     save_exr_rgb(&plane.map(|v| [v, v, v]), path)
 }
 
+/// Writes planar `f32` data as a NumPy `.npy` file (format 1.0, little-endian
+/// `<f4`, C order) of the given `shape`, atomically.
+pub fn save_npy(data: &[f32], shape: &[usize], path: &Path) -> Result<()> {
+    if shape.iter().product::<usize>() != data.len() {
+        return Err(write_error(path, "array shape does not match its data"));
+    }
+    let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
+    let tuple = if dims.len() == 1 {
+        format!("({},)", dims[0])
+    } else {
+        format!("({})", dims.join(", "))
+    };
+    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {tuple}, }}");
+    // Magic (6) + version (2) + length (2) + header + '\n', padded to 64 bytes.
+    let unpadded = 10 + header.len() + 1;
+    header.push_str(&" ".repeat((64 - unpadded % 64) % 64));
+    header.push('\n');
+    let len = u16::try_from(header.len()).map_err(|_| write_error(path, "npy header too long"))?;
+    atomic_write(path, |w| {
+        let mut bytes = Vec::with_capacity(10 + header.len() + 4 * data.len());
+        bytes.extend_from_slice(b"\x93NUMPY\x01\x00");
+        bytes.extend_from_slice(&len.to_le_bytes());
+        bytes.extend_from_slice(header.as_bytes());
+        for v in data {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+        w.write_all(&bytes).map_err(|e| write_error(path, e))
+    })
+}
+
 /// Serialises `value` as pretty JSON to `path` atomically.
 pub fn save_json<T: serde::Serialize>(value: &T, path: &Path) -> Result<()> {
     atomic_write(path, |w| {
@@ -203,6 +233,22 @@ pub fn check_not_input(out: &Path, inputs: &[&Path]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn npy_header_is_aligned_and_data_follows() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.npy");
+        save_npy(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0], &[1, 2, 3], &p).unwrap();
+        let b = std::fs::read(&p).unwrap();
+        assert_eq!(&b[..8], b"\x93NUMPY\x01\x00");
+        let hlen = usize::from(u16::from_le_bytes([b[8], b[9]]));
+        assert_eq!((10 + hlen) % 64, 0);
+        let header = std::str::from_utf8(&b[10..10 + hlen]).unwrap();
+        assert!(header.contains("'shape': (1, 2, 3)"), "{header}");
+        assert_eq!(b.len(), 10 + hlen + 24);
+        assert_eq!(&b[10 + hlen..10 + hlen + 4], &1.0f32.to_le_bytes());
+        assert!(save_npy(&[1.0], &[2], &p).is_err());
+    }
 
     #[test]
     fn failed_write_leaves_nothing() {

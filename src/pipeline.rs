@@ -408,7 +408,7 @@ pub fn harmonize(
 
 /// The files [`Harmonization::write_layers`] writes, so front ends can check
 /// them against inputs and outputs before any work.
-pub const LAYER_FILES: [&str; 22] = [
+pub const LAYER_FILES: [&str; 23] = [
     "albedo.png",
     "albedo.exr",
     "shading.png",
@@ -429,6 +429,7 @@ pub const LAYER_FILES: [&str; 22] = [
     "bg_shading.exr",
     "bg_normals.png",
     "bg_valid.png",
+    "reshade_input.npy",
     "light.json",
     "layers.json",
 ];
@@ -455,8 +456,9 @@ impl Harmonization {
     /// `lambertian`, `refined_shading`, `harmonized_albedo`, `composite`), the
     /// background's `bg_albedo`, `bg_shading`, `bg_normals`, `bg_valid`, as
     /// 16-bit PNG (colour and shading sRGB-encoded, normals `(n+1)/2`, depth and
-    /// mask linear), albedo and shading also as linear EXR, and `light.json` and
-    /// `layers.json`.
+    /// mask linear), albedo and shading also as linear EXR, the re-shading
+    /// network's encoded input `reshade_input.npy` (`[1, 9, H, W]`, see
+    /// [`crate::reshade::encode_input`]), and `light.json` and `layers.json`.
     pub fn write_layers(&self, dir: &Path, stages: &Stages) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| Error::Write {
             path: dir.to_owned(),
@@ -485,6 +487,19 @@ impl Harmonization {
         export::save_exr_gray(&s.intrinsic.shading, &dir.join("bg_shading.exr"))?;
         export::save_normals16(&s.normals, &dir.join("bg_normals.png"))?;
         export::save_gray16(&s.valid, &dir.join("bg_valid.png"), false)?;
+        let rgb = recombine(&o.intrinsic.albedo, &r.lambertian);
+        let input = ReshadeInput {
+            mask: &o.mask,
+            rgb: &rgb,
+            lambertian: &r.lambertian,
+            normals: &o.normals,
+            depth: &o.depth,
+        };
+        export::save_npy(
+            &crate::reshade::encode_input(&input),
+            &[1, 9, o.image.height, o.image.width],
+            &dir.join("reshade_input.npy"),
+        )?;
         export::save_json(&self.light.to_json(), &dir.join("light.json"))?;
         let info = LayersInfo {
             crop: o.rect,

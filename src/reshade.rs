@@ -19,6 +19,57 @@ pub struct ReshadeInput<'a> {
     pub depth: &'a Plane,
 }
 
+/// Channel order of the re-shading network's input tensor (the `reshade`
+/// slot contract, shared by the shipped model, user models and `training/`).
+pub const INPUT_CHANNELS: [&str; 9] = [
+    "mask",
+    "r",
+    "g",
+    "b",
+    "inv_shading",
+    "nx",
+    "ny",
+    "nz",
+    "depth",
+];
+
+/// Encodes the nine channels as the network sees them: planar `f32`
+/// `[9, H, W]` (NCHW without the batch axis), in [`INPUT_CHANNELS`] order:
+/// mask in [0,1]; `A * S~` as linear RGB (not clamped); inverse Lambertian
+/// shading `1 / (1 + S~)` in (0,1] (the paper's encoding); normals as
+/// `(n + 1) / 2` in DESIGN §1 camera space; relative depth in [0,1] (1 = near).
+/// Training data is made from this very function (`--layers` writes it as
+/// `reshade_input.npy`), so training and inference cannot drift.
+#[must_use]
+pub fn encode_input(input: &ReshadeInput<'_>) -> Vec<f32> {
+    let (w, h) = (input.mask.width, input.mask.height);
+    let n = w * h;
+    let mut out = vec![0.0f32; 9 * n];
+    let (mask, rest) = out.split_at_mut(n);
+    let (rgb, rest) = rest.split_at_mut(3 * n);
+    let (inv, rest) = rest.split_at_mut(n);
+    let (nrm, depth) = rest.split_at_mut(3 * n);
+    for i in 0..n {
+        mask[i] = input.mask.data[i].clamp(0.0, 1.0);
+        let c = input.rgb.data[i];
+        let nv = input.normals.data[i];
+        for k in 0..3 {
+            rgb[k * n + i] = c[k].max(0.0);
+            nrm[k * n + i] = (nv[k] + 1.0) * 0.5;
+        }
+        inv[i] = 1.0 / (1.0 + input.lambertian.data[i].max(0.0));
+        depth[i] = input.depth.data[i].clamp(0.0, 1.0);
+    }
+    out
+}
+
+/// Decodes the network's output, inverse shading `x = 1 / (1 + S)`, into
+/// shading `S = 1/x - 1`; `x` is clamped to [1e-3, 1] so `S` stays in [0, 999].
+#[must_use]
+pub fn decode_inverse_shading(x: f32) -> f32 {
+    1.0 / x.clamp(1e-3, 1.0) - 1.0
+}
+
 /// A method that turns the Lambertian composite shading into refined shading.
 pub trait Reshader: Send + Sync {
     /// A short name for logs and the status bar.
@@ -39,5 +90,38 @@ impl Reshader for NoReshade {
 
     fn reshade(&self, input: &ReshadeInput<'_>) -> Result<Plane> {
         Ok(input.lambertian.clone())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    #[test]
+    fn encoding_follows_the_contract() {
+        let mask = Plane::filled(2, 1, 1.0);
+        let rgb = Rgb::filled(2, 1, [0.2, 0.4, 0.6]);
+        let lambertian = Plane::filled(2, 1, 1.0);
+        let normals = Normals::filled(2, 1, Vec3::Z);
+        let depth = Plane::filled(2, 1, 0.25);
+        let t = encode_input(&ReshadeInput {
+            mask: &mask,
+            rgb: &rgb,
+            lambertian: &lambertian,
+            normals: &normals,
+            depth: &depth,
+        });
+        let expect = [1.0, 0.2, 0.4, 0.6, 0.5, 0.5, 0.5, 1.0, 0.25];
+        for (c, e) in expect.iter().enumerate() {
+            assert_eq!(
+                &t[2 * c..2 * c + 2],
+                &[*e, *e],
+                "channel {}",
+                INPUT_CHANNELS[c]
+            );
+        }
+        assert!((decode_inverse_shading(0.5) - 1.0).abs() < 1e-6);
+        assert_eq!(decode_inverse_shading(f32::NAN).is_finite(), true);
     }
 }

@@ -3,7 +3,7 @@
 //! every bad input must pass (exit 1, one line naming the file, nothing
 //! written), and hand-made PNG chunks for headers the `image` crate won't write.
 //!
-//! Each `tests/bad_*.rs` file uses only some helpers, hence `dead_code` is
+//! Each `tests/bad_input/*.rs` module (and mask_formats) uses only some helpers, hence `dead_code` is
 //! allowed for the whole module.
 
 #![allow(dead_code, clippy::expect_used)]

@@ -4,9 +4,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
-use common::{
+use crate::common::{
     assert_empty_dir, assert_one_line_error, crc32, harmonize, out_dir, png_chunk, png_header,
     write_scene,
 };

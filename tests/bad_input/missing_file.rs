@@ -3,9 +3,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
-use common::{assert_empty_dir, assert_one_line_error, harmonize, out_dir, write_scene};
+use crate::common::{assert_empty_dir, assert_one_line_error, harmonize, out_dir, write_scene};
 
 #[test]
 fn missing_inputs_are_refused() {

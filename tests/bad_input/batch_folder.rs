@@ -4,9 +4,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
-use common::{assert_dir_holds, entries, relight, stderr, write_scene};
+use crate::common::{assert_dir_holds, entries, relight, stderr, write_scene};
 
 #[test]
 fn folder_without_mask_is_reported_and_the_rest_is_done() {
@@ -34,7 +32,10 @@ fn folder_without_mask_is_reported_and_the_rest_is_done() {
     assert_eq!(run.status.code(), Some(1), "{err}");
     assert_dir_holds(&output, &["good.light.json", "good.png"]);
     let img = image::open(output.join("good.png")).unwrap();
-    assert_eq!((img.width(), img.height()), (common::W, common::H));
+    assert_eq!(
+        (img.width(), img.height()),
+        (crate::common::W, crate::common::H)
+    );
     let light: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(output.join("good.light.json")).unwrap())
             .unwrap();

@@ -5,11 +5,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
-use common::{
+use crate::common::{
     assert_empty_dir, assert_one_line_error, background, composite, harmonize, write_scene, H, W,
 };
 use image::{DynamicImage, Rgb32FImage};

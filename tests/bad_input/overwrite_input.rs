@@ -5,9 +5,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
-use common::{assert_dir_holds, assert_one_line_error, harmonize, relight, write_scene};
+use crate::common::{assert_dir_holds, assert_one_line_error, harmonize, relight, write_scene};
 
 #[test]
 fn output_equal_to_the_composite_is_refused() {

@@ -8,11 +8,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
 use std::os::unix::fs::PermissionsExt;
 
-use common::{assert_empty_dir, assert_one_line_error, entries, harmonize, write_scene};
+use crate::common::{assert_empty_dir, assert_one_line_error, entries, harmonize, write_scene};
 
 #[test]
 fn output_into_missing_folder_is_refused() {

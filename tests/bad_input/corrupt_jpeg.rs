@@ -9,9 +9,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
-use common::{
+use crate::common::{
     assert_empty_dir, assert_one_line_error, background, encode, harmonize, write_scene, Xorshift,
     H, W,
 };

@@ -3,9 +3,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
-use common::{
+use crate::common::{
     assert_empty_dir, assert_one_line_error, blob_mask, harmonize, out_dir, write_scene, H, W,
 };
 

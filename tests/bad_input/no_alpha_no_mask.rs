@@ -4,11 +4,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
 use std::path::Path;
 
-use common::{
+use crate::common::{
     assert_empty_dir, assert_one_line_error, background, object_rgb, out_dir, relight, H, W,
 };
 use image::DynamicImage;

@@ -6,11 +6,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
 use std::time::{Duration, Instant};
 
-use common::{
+use crate::common::{
     assert_empty_dir, assert_one_line_error, harmonize, out_dir, png_chunk, png_header, write_scene,
 };
 

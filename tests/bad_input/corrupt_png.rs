@@ -5,9 +5,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
-use common::{
+use crate::common::{
     assert_empty_dir, assert_one_line_error, harmonize, png_chunk, stderr, write_scene, Xorshift,
     PNG_SIGNATURE,
 };

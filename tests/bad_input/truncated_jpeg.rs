@@ -11,9 +11,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
-use common::{
+use crate::common::{
     assert_dir_holds, assert_empty_dir, assert_one_line_error, background, composite, encode,
     harmonize, stderr, write_scene, H, W,
 };

@@ -3,9 +3,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
-use common::{assert_empty_dir, assert_one_line_error, harmonize, out_dir, write_scene, H, W};
+use crate::common::{
+    assert_empty_dir, assert_one_line_error, harmonize, out_dir, write_scene, H, W,
+};
 
 #[test]
 fn all_white_mask_is_refused() {
