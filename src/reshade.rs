@@ -65,6 +65,7 @@ pub fn encode_input(input: &ReshadeInput<'_>) -> Vec<f32> {
 
 /// Decodes the network's output, inverse shading `x = 1 / (1 + S)`, into
 /// shading `S = 1/x - 1`; `x` is clamped to [1e-3, 1] so `S` stays in [0, 999].
+/// NaN stays NaN, so the caller's finiteness check catches a broken model.
 #[must_use]
 pub fn decode_inverse_shading(x: f32) -> f32 {
     1.0 / x.clamp(1e-3, 1.0) - 1.0
@@ -122,6 +123,9 @@ mod tests {
             );
         }
         assert!((decode_inverse_shading(0.5) - 1.0).abs() < 1e-6);
-        assert_eq!(decode_inverse_shading(f32::NAN).is_finite(), true);
+        assert!(
+            decode_inverse_shading(f32::NAN).is_nan(),
+            "NaN must reach the caller's check"
+        );
     }
 }
