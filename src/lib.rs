@@ -16,6 +16,7 @@ pub mod depth;
 pub mod error;
 pub mod export;
 pub mod filter;
+pub mod gui;
 pub mod harmonize;
 pub mod intrinsic;
 pub mod light;

@@ -37,10 +37,17 @@ fn scene(dir: &Path) {
 }
 
 #[test]
-fn no_arguments_prints_usage() {
-    let out = relight(&[]);
-    assert!(out.status.success());
+fn no_arguments_without_a_display_prints_usage() {
+    // With a display, `relight` alone opens the editor (DESIGN §5); without one
+    // it explains the commands and why no window opened.
+    let out = Command::new(env!("CARGO_BIN_EXE_relight"))
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stdout).contains("relight harmonize"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("display"));
 }
 
 #[test]

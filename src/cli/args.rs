@@ -28,6 +28,8 @@ pub enum Command {
     Compose(ComposeArgs),
     /// Estimate the light (direction, strength, ambient) of a photo.
     EstimateLight(EstimateLightArgs),
+    /// Open the interactive editor (also: `relight` with no arguments).
+    Gui(super::gui::GuiArgs),
 }
 
 /// Settings shared by the commands that decode photos.

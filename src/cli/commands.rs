@@ -24,9 +24,14 @@ pub fn run(cli: Cli) -> Result<()> {
     let verbose = cli.verbose;
     match cli.command {
         None => {
-            usage();
-            Ok(())
+            if super::gui::has_display() {
+                super::gui::run(&super::gui::GuiArgs::default_window(), verbose)
+            } else {
+                usage();
+                bail!("the editor needs a display (DISPLAY or WAYLAND_DISPLAY is not set); the commands above run without one")
+            }
         }
+        Some(Command::Gui(a)) => super::gui::run(&a, verbose),
         Some(Command::Harmonize(a)) => harmonize_cmd(&a, verbose),
         Some(Command::Compose(a)) => compose_cmd(&a, verbose),
         Some(Command::EstimateLight(a)) => estimate_light_cmd(&a, verbose),
@@ -41,8 +46,9 @@ fn usage() {
          relight harmonize --bg BG --composite C --mask M --out OUT.png [--light-json L.json] [--layers DIR]\n  \
          relight harmonize --input-dir D --output-dir O\n  \
          relight compose --bg BG --fg FG [--mask M] [--at X,Y] [--scale S] [--light X,Y,Z] [--ambient C] --out OUT.png\n  \
-         relight estimate-light --image BG [--normals N.png] [--json]\n\n\
-         The interactive editor is not built yet. Run `relight --help` or `relight <command> --help` for every flag."
+         relight estimate-light --image BG [--normals N.png] [--json]\n  \
+         relight gui [--bg F] [--fg F [--mask F]]   (the editor; `relight` alone opens it on a demo scene)\n\n\
+         Run `relight --help` or `relight <command> --help` for every flag."
     );
 }
 

@@ -3,6 +3,7 @@
 
 mod args;
 mod commands;
+mod gui;
 
 use std::process::ExitCode;
 

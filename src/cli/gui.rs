@@ -1,0 +1,109 @@
+//! `relight gui` (and `relight` with no arguments): the editor.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use relight::gui::{run_native, Automation, EditorConfig};
+
+/// Flags of `relight gui`.
+#[derive(Debug, Args)]
+pub struct GuiArgs {
+    /// Background photo (default: the built-in demo room).
+    #[arg(long, value_name = "F")]
+    pub bg: Option<PathBuf>,
+    /// Object photo with alpha, or with --mask (default: the built-in demo ball).
+    #[arg(long, value_name = "F")]
+    pub fg: Option<PathBuf>,
+    /// Mask of the object photo (default: its alpha, else mask.* beside it).
+    #[arg(long, value_name = "F", requires = "fg")]
+    pub mask: Option<PathBuf>,
+    /// Project file to open (.relight.json) instead of --bg/--fg.
+    #[arg(long, value_name = "P", conflicts_with_all = ["bg", "fg"])]
+    pub project: Option<PathBuf>,
+    /// Write the window to this PNG once the scene is analysed and shown, then exit.
+    #[arg(long, value_name = "PATH")]
+    pub screenshot: Option<PathBuf>,
+    /// Scripted light drag on a 1 MP demo composite; prints frame times and the
+    /// latency to the refined result, then exits.
+    #[arg(long)]
+    pub bench_drag: bool,
+    /// Window size in logical pixels.
+    #[arg(long, value_name = "WxH", default_value = "1600x1000", value_parser = parse_size)]
+    pub window: [f32; 2],
+}
+
+impl GuiArgs {
+    /// No files, default window: the demo scene.
+    #[must_use]
+    pub fn default_window() -> Self {
+        Self {
+            bg: None,
+            fg: None,
+            mask: None,
+            project: None,
+            screenshot: None,
+            bench_drag: false,
+            window: [1600.0, 1000.0],
+        }
+    }
+}
+
+fn parse_size(s: &str) -> Result<[f32; 2], String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("expected WxH, got '{s}'"))?;
+    let p = |v: &str| {
+        v.trim()
+            .parse::<f32>()
+            .ok()
+            .filter(|v| (200.0..=8000.0).contains(v))
+            .ok_or_else(|| format!("'{v}' is not a size in [200, 8000]"))
+    };
+    Ok([p(w)?, p(h)?])
+}
+
+/// The backend label for the status bar. The inference layer fills this in
+/// when it lands; until then the built-in stages run on the CPU.
+#[must_use]
+pub fn backend_label() -> String {
+    "built-in (CPU)".into()
+}
+
+/// Opens the editor.
+#[allow(clippy::print_stdout)]
+pub fn run(args: &GuiArgs, _verbose: bool) -> Result<()> {
+    let mut config = EditorConfig {
+        background: args.bg.clone(),
+        object: args.fg.clone(),
+        mask: args.mask.clone(),
+        project: args.project.clone(),
+        backend_label: backend_label(),
+        recent_path: relight::gui::project::RecentFiles::default_path(),
+        ..EditorConfig::default()
+    };
+    if args.bench_drag {
+        // A 1 MP demo composite (1224 x 816), nothing persisted.
+        config.demo_size = (1224, 816);
+        config.background = None;
+        config.object = None;
+        config.project = None;
+        config.recent_path = None;
+    }
+    let automation = Automation {
+        screenshot: args.screenshot.clone(),
+        bench_drag: args.bench_drag,
+    };
+    if let Some(text) = run_native(config, automation, args.window)? {
+        println!("{text}");
+    }
+    Ok(())
+}
+
+/// Whether a display server is reachable (the editor needs one).
+#[must_use]
+pub fn has_display() -> bool {
+    ["DISPLAY", "WAYLAND_DISPLAY"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some_and(|s| !s.is_empty()))
+}

@@ -1,0 +1,172 @@
+//! The controls panel: light (sphere, strength, ambient, colours, reset to
+//! estimate), object placement, albedo harmonization, re-shading switch.
+
+use eframe::egui::{self, Slider};
+use glam::Vec3;
+
+use crate::harmonize::AlbedoEdit;
+
+use super::edit::{AlbedoControls, Edit, LightEdit};
+use super::light_sphere::light_sphere_ui;
+
+/// What the panel shows besides the edit.
+pub struct ControlsInfo {
+    /// The estimated light (white), when an object is analysed.
+    pub estimate: Option<LightEdit>,
+    /// Display brightness of shading.
+    pub shading_gain: f32,
+    /// The automatic albedo estimate, when computed.
+    pub albedo_estimate: Option<AlbedoEdit>,
+    /// Whether an object is loaded (placement and albedo controls enabled).
+    pub has_object: bool,
+    /// Name of the re-shading stage.
+    pub reshader: String,
+}
+
+/// Buttons the app acts on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControlAction {
+    ResetLight,
+    ResetPlacement,
+    ResetAlbedo,
+}
+
+/// Largest directional strength and ambient on the sliders (shading units;
+/// real photos' decompositions give estimates from ~0.05 to ~3).
+pub const MAX_STRENGTH: f32 = 10.0;
+pub const MAX_AMBIENT: f32 = 5.0;
+
+fn labelled_color(ui: &mut egui::Ui, label: &str, rgb: &mut [f32; 3]) -> egui::Response {
+    ui.horizontal(|ui| {
+        let l = ui.label(label);
+        ui.color_edit_button_rgb(rgb).labelled_by(l.id)
+    })
+    .inner
+}
+
+/// Shows the panel; returns the buttons pressed and the light sphere's rectangle.
+pub fn controls_ui(
+    ui: &mut egui::Ui,
+    edit: &mut Edit,
+    info: &ControlsInfo,
+) -> (Vec<ControlAction>, egui::Rect) {
+    let mut actions = Vec::new();
+    ui.heading("Light");
+    let estimate_dir = info.estimate.map(|e| Vec3::from(e.direction));
+    let sphere = ui
+        .vertical_centered(|ui| {
+            light_sphere_ui(ui, &mut edit.light, estimate_dir, info.shading_gain, 150.0)
+        })
+        .inner;
+    let d = edit.light.direction;
+    ui.label(format!(
+        "direction ({:+.2}, {:+.2}, {:+.2})",
+        d[0], d[1], d[2]
+    ))
+    .on_hover_text("Unit vector toward the light: x right, y up, z toward the viewer.");
+    ui.add(
+        Slider::new(&mut edit.light.strength, 0.0..=MAX_STRENGTH)
+            .logarithmic(true)
+            .smallest_positive(0.01)
+            .text("Strength"),
+    )
+    .on_hover_text("Directional strength |l| in shading units.");
+    ui.add(
+        Slider::new(&mut edit.light.ambient, 0.0..=MAX_AMBIENT)
+            .logarithmic(true)
+            .smallest_positive(0.01)
+            .text("Ambient"),
+    )
+    .on_hover_text("Ambient term c in shading units.");
+    labelled_color(ui, "Light colour", &mut edit.light.color);
+    labelled_color(ui, "Ambient colour", &mut edit.light.ambient_color);
+    ui.add_enabled_ui(info.estimate.is_some(), |ui| {
+        if ui
+            .button("Reset to estimate")
+            .on_hover_text("Direction, strength and ambient of the fitted light (Ctrl+R)")
+            .clicked()
+        {
+            actions.push(ControlAction::ResetLight);
+        }
+    });
+    ui.checkbox(&mut edit.reshading, "Re-shading")
+        .on_hover_text(format!(
+            "Refine the Lambertian shading with the re-shading stage ({}); off shows the Lambertian shading",
+            info.reshader
+        ));
+    ui.separator();
+
+    ui.add_enabled_ui(info.has_object, |ui| {
+        ui.heading("Object");
+        ui.add(
+            Slider::new(&mut edit.placement.scale, 0.01..=8.0)
+                .logarithmic(true)
+                .text("Object scale"),
+        )
+        .on_hover_text("Size factor of the object image (also: mouse wheel over the object)");
+        let c = edit.placement.center;
+        ui.label(format!("centre ({:.0}, {:.0}) px", c[0], c[1]))
+            .on_hover_text(
+                "Drag the object in the composite pane; arrow keys nudge (Shift: 10 px).",
+            );
+        if ui.button("Reset placement").clicked() {
+            actions.push(ControlAction::ResetPlacement);
+        }
+        ui.separator();
+
+        ui.heading("Albedo");
+        albedo_ui(
+            ui,
+            &mut edit.albedo,
+            info.albedo_estimate.as_ref(),
+            &mut actions,
+        );
+    });
+    (actions, sphere.rect)
+}
+
+fn albedo_ui(
+    ui: &mut egui::Ui,
+    a: &mut AlbedoControls,
+    estimate: Option<&AlbedoEdit>,
+    actions: &mut Vec<ControlAction>,
+) {
+    ui.checkbox(&mut a.auto, "Automatic harmonization")
+        .on_hover_text("Match the object's albedo statistics to its surroundings'");
+    ui.add_enabled(
+        a.auto,
+        Slider::new(&mut a.auto_strength, 0.0..=1.0).text("Auto strength"),
+    );
+    if let (true, Some(e)) = (a.auto, estimate) {
+        ui.small(format!(
+            "estimate: {:+.2} EV, sat x{:.2}, curve x{:.2}, wb ({:.2}, {:.2}, {:.2})",
+            e.exposure,
+            e.saturation,
+            e.curve,
+            e.white_balance[0],
+            e.white_balance[1],
+            e.white_balance[2]
+        ));
+    }
+    ui.add(
+        Slider::new(&mut a.exposure, -4.0..=4.0)
+            .text("Exposure")
+            .suffix(" EV"),
+    );
+    ui.add(Slider::new(&mut a.saturation, 0.0..=3.0).text("Saturation"));
+    ui.add(Slider::new(&mut a.temperature, -2.0..=2.0).text("Temperature"))
+        .on_hover_text("White balance: blue (-) to yellow (+)");
+    ui.add(Slider::new(&mut a.tint, -2.0..=2.0).text("Tint"))
+        .on_hover_text("White balance: green (-) to magenta (+)");
+    ui.add(
+        Slider::new(&mut a.curve, 0.25..=4.0)
+            .logarithmic(true)
+            .text("Tone curve"),
+    )
+    .on_hover_text(
+        "Contrast: exponent of the tone curve around the object's mean (>1 more contrast)",
+    );
+    if ui.button("Reset albedo").clicked() {
+        actions.push(ControlAction::ResetAlbedo);
+    }
+}

@@ -1,0 +1,245 @@
+//! The editor's editable state: what one undo step restores and a project
+//! file saves (placement, light, albedo controls, re-shading switch). No pixels.
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use crate::compose::Placement;
+use crate::harmonize::AlbedoEdit;
+use crate::light::Light;
+
+/// The light the user edits: the paper's directional + ambient model, plus a
+/// colour for each part (white = the paper's model; the colours tint the
+/// object's shading, see [`LightEdit::tint`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightEdit {
+    /// Unit direction toward the light, camera space (x right, y up, z toward
+    /// the viewer). The editor keeps `z >= 0` (front hemisphere, as the fit).
+    pub direction: [f32; 3],
+    /// Directional strength `|l|`, shading units.
+    pub strength: f32,
+    /// Ambient term `c >= 0`, shading units.
+    pub ambient: f32,
+    /// Linear RGB colour of the directional light.
+    pub color: [f32; 3],
+    /// Linear RGB colour of the ambient light.
+    pub ambient_color: [f32; 3],
+}
+
+impl Default for LightEdit {
+    fn default() -> Self {
+        Self::from_light(&Light::default())
+    }
+}
+
+impl LightEdit {
+    /// A white light with the direction, strength and ambient of `light`.
+    #[must_use]
+    pub fn from_light(light: &Light) -> Self {
+        let d = light.unit_direction();
+        Self {
+            direction: [d.x, d.y, d.z],
+            strength: light.strength(),
+            ambient: light.ambient,
+            color: [1.0; 3],
+            ambient_color: [1.0; 3],
+        }
+    }
+
+    /// The pipeline's light (`l = direction * strength`, `c = ambient`).
+    #[must_use]
+    pub fn light(&self) -> Light {
+        Light::new(Vec3::from(self.direction), self.strength, self.ambient)
+    }
+
+    /// Whether both colours are white (the shading is then one channel).
+    #[must_use]
+    pub fn is_white(&self) -> bool {
+        self.color == [1.0; 3] && self.ambient_color == [1.0; 3]
+    }
+
+    /// Per-channel factor that turns the object's grey shading `d + c`
+    /// (`d = max(n . l, 0)`) into coloured shading `colour * d + ambient_colour * c`:
+    /// `(colour_k d + ambient_colour_k c) / (d + c)`. 1 where `d + c = 0`.
+    #[inline]
+    #[must_use]
+    pub fn tint(&self, d: f32, c: f32) -> [f32; 3] {
+        let s = d + c;
+        if s <= 1e-8 {
+            return [1.0; 3];
+        }
+        [0, 1, 2].map(|k| (self.color[k] * d + self.ambient_color[k] * c) / s)
+    }
+
+    /// The same light with a new unit direction (normalised; `z` clamped to >= 0).
+    #[must_use]
+    pub fn with_direction(mut self, d: Vec3) -> Self {
+        let d = Vec3::new(d.x, d.y, d.z.max(0.0)).normalize_or(Vec3::Z);
+        self.direction = [d.x, d.y, d.z];
+        self
+    }
+}
+
+/// Albedo harmonization controls: the automatic estimate (on/off, how far)
+/// and hand adjustments applied on top of it (or on top of the identity when
+/// automatic is off).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlbedoControls {
+    /// Use the statistics-matching estimate.
+    pub auto: bool,
+    /// How far (0..1) the estimate moves the object's statistics.
+    pub auto_strength: f32,
+    /// Exposure change in stops, added to the estimate's.
+    pub exposure: f32,
+    /// Saturation multiplier, times the estimate's.
+    pub saturation: f32,
+    /// White balance, blue (-) to yellow (+), in stops between red and blue.
+    pub temperature: f32,
+    /// White balance, green (-) to magenta (+), in stops of green.
+    pub tint: f32,
+    /// Tone-curve exponent multiplier (>1 more contrast), times the estimate's.
+    pub curve: f32,
+}
+
+impl Default for AlbedoControls {
+    fn default() -> Self {
+        Self {
+            auto: true,
+            auto_strength: 0.5,
+            exposure: 0.0,
+            saturation: 1.0,
+            temperature: 0.0,
+            tint: 0.0,
+            curve: 1.0,
+        }
+    }
+}
+
+impl AlbedoControls {
+    /// The edit applied: `estimate` (when `auto`; else the identity with the
+    /// estimate's pivot) combined with the hand adjustments.
+    #[must_use]
+    pub fn resolve(&self, estimate: &AlbedoEdit) -> AlbedoEdit {
+        let base = if self.auto {
+            *estimate
+        } else {
+            AlbedoEdit {
+                pivot: estimate.pivot,
+                ..AlbedoEdit::default()
+            }
+        };
+        let t = self.temperature.clamp(-4.0, 4.0);
+        let g = self.tint.clamp(-4.0, 4.0);
+        let manual = [2f32.powf(t / 2.0), 2f32.powf(-g / 2.0), 2f32.powf(-t / 2.0)];
+        let mut wb = [0, 1, 2].map(|k| base.white_balance[k] * manual[k]);
+        let l = crate::color::luminance(wb).max(1e-6);
+        wb = wb.map(|v| v / l);
+        AlbedoEdit {
+            white_balance: wb,
+            curve: (base.curve * self.curve).clamp(0.05, 20.0),
+            exposure: base.exposure + self.exposure,
+            saturation: (base.saturation * self.saturation).max(0.0),
+            pivot: base.pivot,
+        }
+    }
+
+    /// Whether the hand adjustments are all neutral.
+    #[must_use]
+    pub fn is_neutral(&self) -> bool {
+        let d = Self::default();
+        self.exposure == d.exposure
+            && self.saturation == d.saturation
+            && self.temperature == d.temperature
+            && self.tint == d.tint
+            && self.curve == d.curve
+    }
+}
+
+/// Everything one undo step restores.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Edit {
+    /// Where the object sits, in full-resolution background pixels.
+    pub placement: Placement,
+    pub light: LightEdit,
+    pub albedo: AlbedoControls,
+    /// Run the re-shading stage (off: the Lambertian shading is shown, to compare).
+    pub reshading: bool,
+}
+
+impl Default for Edit {
+    fn default() -> Self {
+        Self {
+            placement: Placement {
+                center: [0.0, 0.0],
+                scale: 1.0,
+            },
+            light: LightEdit::default(),
+            albedo: AlbedoControls::default(),
+            reshading: true,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn white_light_round_trips_and_has_unit_tint() {
+        let l = Light::new(Vec3::new(0.3, 0.5, 0.8), 1.7, 0.25);
+        let e = LightEdit::from_light(&l);
+        let back = e.light();
+        assert!((back.direction - l.direction).length() < 1e-5);
+        assert!((back.ambient - l.ambient).abs() < 1e-6);
+        assert!(e.is_white());
+        assert_eq!(e.tint(0.4, 0.2), [1.0; 3]);
+    }
+
+    #[test]
+    fn coloured_tint_mixes_by_share() {
+        let e = LightEdit {
+            color: [1.0, 0.5, 0.0],
+            ambient_color: [0.0, 0.5, 1.0],
+            ..LightEdit::default()
+        };
+        // All direct: the light colour; all ambient: the ambient colour.
+        assert_eq!(e.tint(1.0, 0.0), [1.0, 0.5, 0.0]);
+        assert_eq!(e.tint(0.0, 1.0), [0.0, 0.5, 1.0]);
+        assert_eq!(e.tint(0.0, 0.0), [1.0; 3]);
+    }
+
+    #[test]
+    fn neutral_controls_give_the_estimate() {
+        let est = AlbedoEdit {
+            white_balance: [1.1, 0.95, 1.0],
+            curve: 1.2,
+            exposure: 0.4,
+            saturation: 0.9,
+            pivot: 0.3,
+        };
+        let c = AlbedoControls::default();
+        let r = c.resolve(&est);
+        assert!((r.exposure - 0.4).abs() < 1e-6 && (r.curve - 1.2).abs() < 1e-6);
+        let l = crate::color::luminance(r.white_balance);
+        assert!((l - 1.0).abs() < 1e-5);
+        let off = AlbedoControls {
+            auto: false,
+            exposure: 1.0,
+            ..c
+        };
+        let r = off.resolve(&est);
+        assert_eq!(r.exposure, 1.0);
+        assert_eq!(r.curve, 1.0);
+        assert_eq!(r.pivot, 0.3);
+    }
+
+    #[test]
+    fn direction_stays_in_front() {
+        let e = LightEdit::default().with_direction(Vec3::new(1.0, 0.0, -1.0));
+        assert!(e.direction[2] >= 0.0);
+        assert!((Vec3::from(e.direction).length() - 1.0).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,173 @@
+//! The interactive editor (DESIGN §6): an eframe/egui front end over the
+//! pipeline. Panes of the intrinsic layers, a light sphere, live Lambertian
+//! preview with the re-shading stage in a worker, albedo controls, undo,
+//! projects, export. [`EditorApp`] runs headless in tests; [`run_native`]
+//! opens the window.
+
+pub mod app;
+pub mod bench;
+pub mod controls;
+pub mod demo;
+pub mod edit;
+pub mod history;
+pub mod light_sphere;
+pub mod panes;
+pub mod project;
+pub mod render;
+pub mod session;
+pub mod worker;
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use eframe::egui;
+
+pub use app::{EditorApp, EditorConfig};
+
+/// What the window does besides being an editor.
+#[derive(Clone, Debug, Default)]
+pub struct Automation {
+    /// Write the window to this PNG once the scene is ready, then close.
+    pub screenshot: Option<PathBuf>,
+    /// Run the scripted light drag and print its figures, then close.
+    pub bench_drag: bool,
+}
+
+type Outcome = Arc<Mutex<Option<Result<String, String>>>>;
+
+struct NativeApp {
+    app: EditorApp,
+    automation: Automation,
+    ready_frames: usize,
+    screenshot_requested: bool,
+    outcome: Outcome,
+    bench: Option<bench::BenchDrag>,
+    started: Instant,
+}
+
+impl eframe::App for NativeApp {
+    fn raw_input_hook(&mut self, _ctx: &egui::Context, raw: &mut egui::RawInput) {
+        if let Some(b) = &mut self.bench {
+            b.input_hook(&mut self.app, raw);
+        }
+    }
+
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        let t0 = Instant::now();
+        self.app.ui(ui);
+        let dt = t0.elapsed();
+        let ctx = ui.ctx().clone();
+        let finished = self.outcome.lock().map(|o| o.is_some()).unwrap_or(true);
+        if finished {
+            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+            return;
+        }
+        if let Some(b) = &mut self.bench {
+            b.after_frame(&mut self.app, dt);
+            if b.done() || b.timed_out() {
+                let table = b.table(self.app.display_size());
+                let r = if b.done() {
+                    Ok(table)
+                } else {
+                    Err(format!("bench timed out\n{table}"))
+                };
+                if let Ok(mut o) = self.outcome.lock() {
+                    *o = Some(r);
+                }
+            }
+            ctx.request_repaint();
+            return;
+        }
+        if let Some(path) = self.automation.screenshot.clone() {
+            if self.app.is_ready() {
+                self.ready_frames += 1;
+            } else {
+                self.ready_frames = 0;
+            }
+            if self.ready_frames >= 5 && !self.screenshot_requested {
+                self.screenshot_requested = true;
+                let outcome = self.outcome.clone();
+                let c2 = ctx.clone();
+                ctx.request_screenshot(move |img| {
+                    let r = save_color_image(&img, &path)
+                        .map(|()| format!("wrote {}", path.display()))
+                        .map_err(|e| format!("{e:#}"));
+                    if let Ok(mut o) = outcome.lock() {
+                        *o = Some(r);
+                    }
+                    c2.request_repaint();
+                });
+            }
+            if self.started.elapsed() > Duration::from_secs(600) {
+                if let Ok(mut o) = self.outcome.lock() {
+                    *o = Some(Err("the scene was not ready within 10 minutes".into()));
+                }
+            }
+            ctx.request_repaint_after(Duration::from_millis(50));
+        }
+    }
+}
+
+/// Writes an RGBA screenshot as PNG (atomically).
+pub fn save_color_image(img: &egui::ColorImage, path: &std::path::Path) -> anyhow::Result<()> {
+    let raw: Vec<u8> = img
+        .pixels
+        .iter()
+        .flat_map(|c| c.to_srgba_unmultiplied())
+        .collect();
+    let buf = image::RgbaImage::from_raw(img.width() as u32, img.height() as u32, raw)
+        .ok_or_else(|| anyhow::anyhow!("screenshot size mismatch"))?;
+    crate::export::save_dynamic(
+        &image::DynamicImage::ImageRgba8(buf),
+        path,
+        image::ImageFormat::Png,
+    )?;
+    Ok(())
+}
+
+/// Opens the editor window; returns when it closes. With automation, the
+/// returned text is the screenshot note or the bench table.
+pub fn run_native(
+    config: EditorConfig,
+    automation: Automation,
+    window_size: [f32; 2],
+) -> anyhow::Result<Option<String>> {
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("relight")
+            .with_inner_size(window_size)
+            .with_min_inner_size([640.0, 400.0])
+            .with_drag_and_drop(true),
+        renderer: eframe::Renderer::Wgpu,
+        ..Default::default()
+    };
+    let outcome: Outcome = Arc::new(Mutex::new(None));
+    let automated = automation.screenshot.is_some() || automation.bench_drag;
+    let native = NativeApp {
+        app: EditorApp::new(config),
+        bench: automation.bench_drag.then(bench::BenchDrag::default),
+        automation,
+        ready_frames: 0,
+        screenshot_requested: false,
+        outcome: outcome.clone(),
+        started: Instant::now(),
+    };
+    eframe::run_native(
+        "relight",
+        options,
+        Box::new(move |_cc| Ok(Box::new(native))),
+    )
+    .map_err(|e| {
+        anyhow::anyhow!("cannot open the editor window ({e}); it needs a display (X11 or Wayland)")
+    })?;
+    let result = outcome.lock().ok().and_then(|mut o| o.take());
+    match (automated, result) {
+        (false, _) => Ok(None),
+        (true, Some(Ok(s))) => Ok(Some(s)),
+        (true, Some(Err(e))) => Err(anyhow::anyhow!(e)),
+        (true, None) => Err(anyhow::anyhow!(
+            "the window closed before the scene was ready"
+        )),
+    }
+}

@@ -1,0 +1,377 @@
+//! The editor's relighting arithmetic, shared by the live preview and the
+//! export so both show the same thing: the library's [`crate::pipeline::relight`]
+//! split in its slow part (the albedo edit, cached) and its fast part
+//! (Lambertian shading and recombination, redone on every drag frame), plus
+//! the light colours of [`LightEdit::tint`].
+
+use rayon::prelude::*;
+
+use crate::buffer::{Plane, Rect, Rgb};
+use crate::compose::blend_rgb;
+use crate::harmonize::{apply_edit_image, estimate_edit, AlbedoEdit};
+use crate::output::change_ratio;
+use crate::pipeline::{ObjectAnalysis, Relit};
+use crate::reshade::{ReshadeInput, Reshader};
+use crate::shading::lambertian_composite;
+
+use super::edit::{AlbedoControls, LightEdit};
+
+/// The albedo side of a relight: the automatic estimate, the edit applied,
+/// the edited object albedo and the harmonized composite albedo.
+#[derive(Clone, Debug)]
+pub struct AlbedoResult {
+    /// The automatic estimate (before the hand adjustments).
+    pub estimate: AlbedoEdit,
+    /// The edit applied.
+    pub edit: AlbedoEdit,
+    /// `edit(A)` over the whole crop.
+    pub edited: Rgb,
+    /// `a edit(A) + (1 - a) A`.
+    pub harmonized: Rgb,
+}
+
+/// Estimates and applies the albedo edit for `controls` (the slow part, ~60 ms/MP).
+#[must_use]
+pub fn albedo(object: &ObjectAnalysis, controls: &AlbedoControls) -> AlbedoResult {
+    let a = &object.intrinsic.albedo;
+    let surround = object.mask.map(|m| if m <= 0.0 { 1.0 } else { 0.0 });
+    let estimate = estimate_edit(a, &object.mask, a, &surround, controls.auto_strength);
+    let edit = controls.resolve(&estimate);
+    let edited = apply_edit_image(a, &edit);
+    let harmonized = blend_rgb(&edited, a, &object.mask);
+    AlbedoResult {
+        estimate,
+        edit,
+        edited,
+        harmonized,
+    }
+}
+
+/// The albedo side for a given edit (the export applies the edit the editor
+/// shows instead of re-estimating it at full resolution).
+#[must_use]
+pub fn albedo_with_edit(object: &ObjectAnalysis, edit: &AlbedoEdit) -> AlbedoResult {
+    let a = &object.intrinsic.albedo;
+    let edited = apply_edit_image(a, edit);
+    let harmonized = blend_rgb(&edited, a, &object.mask);
+    AlbedoResult {
+        estimate: *edit,
+        edit: *edit,
+        edited,
+        harmonized,
+    }
+}
+
+/// The composite's Lambertian shading `S~c` for `light`.
+#[must_use]
+pub fn lambertian(object: &ObjectAnalysis, light: &LightEdit) -> Plane {
+    lambertian_composite(
+        &object.normals,
+        &light.light(),
+        &object.mask,
+        &object.intrinsic.shading,
+    )
+}
+
+/// Runs `reshader` on the Lambertian composite (the network's nine channels).
+pub fn reshade(
+    reshader: &dyn Reshader,
+    object: &ObjectAnalysis,
+    lambertian: &Plane,
+) -> crate::Result<Plane> {
+    let rgb = crate::compose::recombine(&object.intrinsic.albedo, lambertian);
+    let refined = reshader.reshade(&ReshadeInput {
+        mask: &object.mask,
+        rgb: &rgb,
+        lambertian,
+        normals: &object.normals,
+        depth: &object.depth,
+    })?;
+    if (refined.width, refined.height) != (lambertian.width, lambertian.height)
+        || refined.data.iter().any(|v| !v.is_finite())
+    {
+        return Err(crate::Error::Reshade(format!(
+            "{} returned {}x{} (or non-finite) shading for a {}x{} input",
+            reshader.name(),
+            refined.width,
+            refined.height,
+            lambertian.width,
+            lambertian.height
+        )));
+    }
+    Ok(refined)
+}
+
+/// Per-pixel colour factor of the object's shading under `light` (all ones for white light).
+#[inline]
+fn pixel_tint(object: &ObjectAnalysis, light: &LightEdit, l: glam::Vec3, i: usize) -> [f32; 3] {
+    if light.is_white() {
+        return [1.0; 3];
+    }
+    let d = object.normals.data[i].dot(l).max(0.0);
+    light.tint(d, light.ambient)
+}
+
+/// The full [`Relit`] (as `pipeline::relight` returns it) for a refined
+/// shading, with the light colours applied to the object's shading. Used by
+/// the export; equals `pipeline::relight` for white light.
+#[must_use]
+pub fn relit(
+    object: &ObjectAnalysis,
+    light: &LightEdit,
+    lambertian: Plane,
+    refined: Plane,
+    albedo: &AlbedoResult,
+) -> Relit {
+    let l = light.light().direction;
+    let n = object.mask.data.len();
+    let mut result = Rgb::filled(object.mask.width, object.mask.height, [0.0; 3]);
+    let mut new_object = result.clone();
+    result
+        .data
+        .par_iter_mut()
+        .zip(new_object.data.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (r, o))| {
+            let t = pixel_tint(object, light, l, i);
+            let a = object.mask.data[i];
+            let s = refined.data[i];
+            let h = albedo.harmonized.data[i];
+            let e = albedo.edited.data[i];
+            for k in 0..3 {
+                r[k] = h[k] * s * (a * t[k] + 1.0 - a);
+                o[k] = e[k] * s * t[k];
+            }
+        });
+    debug_assert_eq!(n, result.data.len());
+    let ratio = change_ratio(&new_object, &object.image);
+    Relit {
+        lambertian,
+        refined,
+        edit: albedo.edit,
+        albedo: albedo.harmonized.clone(),
+        result,
+        ratio,
+    }
+}
+
+/// Display encoding: linear light to 8-bit sRGB through a table indexed by
+/// `sqrt(v)` (fine steps in the shadows, no `powf` per pixel).
+pub struct SrgbLut {
+    table: Vec<u8>,
+}
+
+impl Default for SrgbLut {
+    fn default() -> Self {
+        const N: usize = 4096;
+        let table = (0..N)
+            .map(|i| {
+                let v = (i as f32 / (N - 1) as f32).powi(2);
+                crate::color::encode_u8(crate::color::Transfer::Srgb, v)
+            })
+            .collect();
+        Self { table }
+    }
+}
+
+impl SrgbLut {
+    /// The 8-bit sRGB code of linear `v` (clamped to [0,1]).
+    #[inline]
+    #[must_use]
+    pub fn encode(&self, v: f32) -> u8 {
+        let i = (v.clamp(0.0, 1.0).sqrt() * (self.table.len() - 1) as f32 + 0.5) as usize;
+        self.table[i.min(self.table.len() - 1)]
+    }
+}
+
+/// What the live preview writes for one frame, each `rect`-sized and row-major,
+/// as RGBA8 (`[r, g, b, 255]`).
+pub struct PreviewPixels {
+    pub rect: Rect,
+    /// The composite (object relit, surroundings as they were).
+    pub composite: Vec<[u8; 4]>,
+    /// The shading shown (refined when given, else Lambertian), grey.
+    pub shading: Vec<[u8; 4]>,
+    /// The Lambertian composite shading, grey.
+    pub lambertian: Vec<[u8; 4]>,
+}
+
+/// The per-frame fast path: Lambertian shading for `light`, the given
+/// `refined` shading (or the Lambertian one), times the cached harmonized
+/// albedo, encoded for display, in one pass over the crop. `shading_gain`
+/// maps shading to display brightness. Pixels outside the object
+/// (`a = 0`) come out as the crop's own pixels.
+#[must_use]
+pub fn preview(
+    object: &ObjectAnalysis,
+    light: &LightEdit,
+    harmonized: &Rgb,
+    refined: Option<&Plane>,
+    shading_gain: f32,
+    lut: &SrgbLut,
+) -> PreviewPixels {
+    let (w, h) = (object.mask.width, object.mask.height);
+    let l = light.light();
+    let ld = l.direction;
+    let n = w * h;
+    let mut composite = vec![[0u8, 0, 0, 255]; n];
+    let mut shading = vec![[0u8, 0, 0, 255]; n];
+    let mut lamb = vec![[0u8, 0, 0, 255]; n];
+    let white = light.is_white();
+    composite
+        .par_chunks_mut(w.max(1))
+        .zip(shading.par_chunks_mut(w.max(1)))
+        .zip(lamb.par_chunks_mut(w.max(1)))
+        .enumerate()
+        .for_each(|(y, ((crow, srow), lrow))| {
+            for x in 0..w {
+                let i = y * w + x;
+                let a = object.mask.data[i];
+                let sb = object.intrinsic.shading.data[i];
+                let d = object.normals.data[i].dot(ld).max(0.0);
+                let sl = a * (d + l.ambient) + (1.0 - a) * sb;
+                let s = refined.map_or(sl, |r| r.data[i]);
+                let px = if a <= 0.0 {
+                    object.image.data[i]
+                } else {
+                    let t = if white {
+                        [1.0; 3]
+                    } else {
+                        light.tint(d, l.ambient)
+                    };
+                    let hc = harmonized.data[i];
+                    [0, 1, 2].map(|k| hc[k] * s * (a * t[k] + 1.0 - a))
+                };
+                crow[x] = [lut.encode(px[0]), lut.encode(px[1]), lut.encode(px[2]), 255];
+                let g = lut.encode(s * shading_gain);
+                srow[x] = [g, g, g, 255];
+                let g = lut.encode(sl * shading_gain);
+                lrow[x] = [g, g, g, 255];
+            }
+        });
+    PreviewPixels {
+        rect: object.rect,
+        composite,
+        shading,
+        lambertian: lamb,
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests_support {
+    use crate::color::Transfer;
+    use crate::pipeline::{ObjectAnalysis, Stages};
+    use glam::Vec3;
+
+    /// A small analysed sphere object for unit tests.
+    #[must_use]
+    pub(crate) fn small_object() -> ObjectAnalysis {
+        let sc = crate::synthetic::scene(
+            crate::synthetic::SceneKind::Sphere,
+            96,
+            72,
+            Vec3::new(0.5, 0.5, 0.7),
+            0.2,
+            3,
+        );
+        let raster = crate::raster::Raster::from_linear_u8(
+            &sc.image.map(|p| p.map(|v| v.min(1.0))),
+            Transfer::Srgb,
+        );
+        crate::pipeline::analyse_object(
+            &Stages::default(),
+            &raster,
+            &sc.mask,
+            &crate::pipeline::Options {
+                max_size: 512,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tests_support::small_object;
+    use super::*;
+    use crate::color::Transfer;
+    use crate::pipeline::{relight, AlbedoMode, Stages};
+    use glam::Vec3;
+
+    #[test]
+    fn export_path_equals_the_library_for_white_light() {
+        let object = small_object();
+        let controls = AlbedoControls::default();
+        let light = LightEdit::from_light(&crate::light::Light::new(
+            Vec3::new(-0.6, 0.3, 0.7),
+            1.3,
+            0.15,
+        ));
+        let alb = albedo(&object, &controls);
+        let lam = lambertian(&object, &light);
+        let refined = reshade(&crate::reshade::NoReshade, &object, &lam).unwrap();
+        let ours = relit(&object, &light, lam, refined, &alb);
+        let lib = relight(
+            &Stages::default(),
+            &object,
+            &light.light(),
+            AlbedoMode::Manual(alb.edit),
+        )
+        .unwrap();
+        for (a, b) in ours.result.data.iter().zip(&lib.result.data) {
+            for k in 0..3 {
+                assert!((a[k] - b[k]).abs() < 1e-5, "{a:?} {b:?}");
+            }
+        }
+        for (a, b) in ours.ratio.data.iter().zip(&lib.ratio.data) {
+            for k in 0..3 {
+                assert!((a[k] - b[k]).abs() < 1e-4);
+            }
+        }
+    }
+
+    #[test]
+    fn preview_shows_the_relit_result() {
+        let object = small_object();
+        let light = LightEdit {
+            color: [1.0, 0.8, 0.6],
+            ..LightEdit::from_light(&crate::light::Light::new(
+                Vec3::new(0.6, 0.2, 0.7),
+                1.0,
+                0.2,
+            ))
+        };
+        let alb = albedo(&object, &AlbedoControls::default());
+        let lam = lambertian(&object, &light);
+        let r = relit(&object, &light, lam.clone(), lam, &alb);
+        let lut = SrgbLut::default();
+        let p = preview(&object, &light, &alb.harmonized, None, 1.0, &lut);
+        for (i, px) in p.composite.iter().enumerate() {
+            let want = if object.mask.data[i] <= 0.0 {
+                object.image.data[i]
+            } else {
+                r.result.data[i]
+            };
+            for k in 0..3 {
+                let exact = crate::color::encode_u8(Transfer::Srgb, want[k]);
+                assert!((i32::from(px[k]) - i32::from(exact)).abs() <= 1, "{i} {k}");
+            }
+        }
+    }
+
+    #[test]
+    fn lut_matches_exact_encoding() {
+        let lut = SrgbLut::default();
+        for i in 0..=1000 {
+            let v = i as f32 / 1000.0;
+            let exact = crate::color::encode_u8(Transfer::Srgb, v);
+            assert!(
+                (i32::from(lut.encode(v)) - i32::from(exact)).abs() <= 1,
+                "{v}"
+            );
+        }
+        assert_eq!(lut.encode(f32::NAN), lut.encode(0.0));
+        assert_eq!(lut.encode(5.0), 255);
+    }
+}

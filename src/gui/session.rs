@@ -1,0 +1,584 @@
+//! The editor's long tasks, as plain functions run by [`super::worker::Job`]:
+//! loading and analysing a background, loading an object, analysing the
+//! placed object, and exporting. They report their stage and stop between
+//! stages when cancelled; none touches the UI.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{bail, Context, Result};
+use eframe::egui::{Color32, ColorImage};
+
+use crate::buffer::{Normals, Plane, Rgb};
+use crate::compose::{paste, Placement};
+use crate::decode::{check_mask, load_mask, load_raster};
+use crate::light::{fit_light, valid_pixels, Light};
+use crate::pipeline::{
+    match_light_scale, object_rect, render_full, Harmonization, ObjectAnalysis, Options,
+    SceneAnalysis, Stages,
+};
+use crate::raster::Raster;
+use crate::resample::{fit_within, resize_plane, resize_rgb};
+
+use super::demo;
+use super::edit::{Edit, LightEdit};
+use super::panes::{grey_image, normals_image, rgb_image, Layer};
+use super::render::{self, SrgbLut};
+use super::worker::JobContext;
+
+/// Where an input comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Source {
+    /// The built-in demo.
+    Demo,
+    /// A file (for an object: the image and an optional mask file).
+    File {
+        path: PathBuf,
+        mask: Option<PathBuf>,
+    },
+}
+
+/// Stages of [`load_scene`].
+pub const SCENE_STAGES: &[&str] = &["decode", "decomposition", "normals", "light fit", "layers"];
+/// Stages of [`load_object`].
+pub const OBJECT_STAGES: &[&str] = &["decode", "mask"];
+/// Stages of [`analyse_placed`].
+pub const PLACE_STAGES: &[&str] = &["paste", "decomposition", "normals", "depth", "layers"];
+/// Stages of [`export`].
+pub const EXPORT_STAGES: &[&str] = &[
+    "paste",
+    "decomposition",
+    "normals",
+    "depth",
+    "relight",
+    "write",
+];
+
+/// A loaded and analysed background.
+pub struct SceneData {
+    /// The file, `None` for the demo.
+    pub path: Option<PathBuf>,
+    /// Full-resolution pixels.
+    pub full: Arc<Raster>,
+    /// The background at display resolution, what the object is pasted onto in the editor.
+    pub display: Arc<Raster>,
+    /// Display pixels per full-resolution pixel (<= 1).
+    pub scale: f32,
+    /// The light analysis (at `Options::light_size`).
+    pub analysis: Arc<SceneAnalysis>,
+    /// Display-size layers of the background (upsampled from the analysis).
+    pub albedo: Rgb,
+    pub shading: Plane,
+    pub normals: Normals,
+    /// Display brightness of the background's shading layer.
+    pub shading_gain: f32,
+    /// Display images of the background's layers.
+    pub images: HashMap<Layer, ColorImage>,
+}
+
+impl SceneData {
+    /// Display size `[w, h]`.
+    #[must_use]
+    pub fn display_size(&self) -> [usize; 2] {
+        [self.display.width(), self.display.height()]
+    }
+}
+
+/// A loaded object: the image (linear) and its soft mask, full size.
+pub struct ObjectSource {
+    pub path: Option<PathBuf>,
+    pub mask_path: Option<PathBuf>,
+    pub linear: Arc<Rgb>,
+    pub mask: Arc<Plane>,
+    /// The object with its mask as alpha, at most 1024 px, for the drag preview.
+    pub overlay: ColorImage,
+    /// A note for the user (e.g. where the mask came from).
+    pub note: Option<String>,
+}
+
+/// The object analysed at one placement.
+pub struct Placed {
+    /// Identifies this analysis (re-shading results name it).
+    pub id: u64,
+    /// Placement in full-resolution background pixels.
+    pub placement: Placement,
+    /// The analysis of the display-resolution composite's crop (`rect` in display pixels).
+    pub analysis: Arc<ObjectAnalysis>,
+    /// The naive paste at display resolution, and its mask.
+    pub composite: Arc<Raster>,
+    pub mask: Arc<Plane>,
+    /// The scene's light in the crop's shading units ([`match_light_scale`]).
+    pub estimate: Light,
+    /// Display brightness of the crop's shading.
+    pub shading_gain: f32,
+    /// Display images of every layer at display size; the live preview then
+    /// rewrites the crop of the changing ones.
+    pub images: HashMap<Layer, ColorImage>,
+}
+
+fn shading_gain(shading: &Plane, weight: Option<&Plane>) -> f32 {
+    let mean = match weight {
+        Some(w) => shading.weighted_mean(w),
+        None => shading.weighted_mean(&Plane::filled(shading.width, shading.height, 1.0)),
+    };
+    match mean {
+        Some(m) if m.is_finite() && m > 1e-4 => 0.45 / m,
+        _ => 1.0,
+    }
+}
+
+fn resize_normals(n: &Normals, w: usize, h: usize) -> Normals {
+    let rgb = n.map(|v| [v.x, v.y, v.z]);
+    resize_rgb(&rgb, w, h).map(|p| glam::Vec3::from(p).normalize_or(glam::Vec3::Z))
+}
+
+/// Decodes (or generates) a background and fits its light.
+pub fn load_scene(
+    jc: &JobContext,
+    source: &Source,
+    stages: &Stages,
+    opts: &Options,
+    display_max: usize,
+    demo_size: (usize, usize),
+) -> Result<SceneData> {
+    jc.stage(0)?;
+    let (path, full) = match source {
+        Source::Demo => (None, demo::demo(demo_size.0, demo_size.1).background),
+        Source::File { path, .. } => (Some(path.clone()), load_raster(path, opts.limits)?),
+    };
+    if full.width() < 8 || full.height() < 8 {
+        bail!(
+            "background is {}x{} pixels, too small to analyse: {}",
+            full.width(),
+            full.height(),
+            path.as_deref().unwrap_or(Path::new("demo")).display()
+        );
+    }
+    let linear = full.to_linear(opts.transfer);
+    let (lw, lh) = fit_within(full.width(), full.height(), opts.light_size);
+    let small = resize_rgb(&linear, lw, lh);
+    let (dw, dh) = fit_within(full.width(), full.height(), display_max);
+    let scale = dw as f32 / full.width() as f32;
+    let display = if (dw, dh) == (full.width(), full.height()) {
+        full.clone()
+    } else {
+        Raster::from_linear_u8(&resize_rgb(&linear, dw, dh), opts.transfer)
+    };
+    drop(linear);
+    jc.stage(1)?;
+    let intrinsic = stages.intrinsic.decompose(&small)?;
+    jc.stage(2)?;
+    let normals = stages.normals.scene_normals(&small, &intrinsic.shading)?;
+    jc.stage(3)?;
+    let valid = valid_pixels(&small, None);
+    let mut warnings = Vec::new();
+    let (fit, light) = match fit_light(&intrinsic.shading, &normals, &valid) {
+        Ok(f) => (Some(f), f.light),
+        Err(e) => {
+            warnings.push(format!("{e}; using the default light"));
+            (None, Light::default())
+        }
+    };
+    jc.stage(4)?;
+    let albedo = resize_rgb(&intrinsic.albedo, dw, dh);
+    let shading = resize_plane(&intrinsic.shading, dw, dh);
+    let dnormals = resize_normals(&normals, dw, dh);
+    let gain = shading_gain(&shading, None);
+    let lut = SrgbLut::default();
+    let original = rgb_image(&display.to_linear(opts.transfer), &lut);
+    let mut images = HashMap::new();
+    images.insert(Layer::Albedo, rgb_image(&albedo, &lut));
+    images.insert(Layer::HarmonizedAlbedo, rgb_image(&albedo, &lut));
+    let sh = grey_image(&shading, gain, true, &lut);
+    for l in [Layer::Shading, Layer::Lambertian, Layer::Refined] {
+        images.insert(l, sh.clone());
+    }
+    images.insert(Layer::Normals, normals_image(&dnormals));
+    let black = ColorImage::filled([dw, dh], Color32::BLACK);
+    images.insert(Layer::Depth, black.clone());
+    images.insert(Layer::Mask, black);
+    images.insert(Layer::Composite, original.clone());
+    images.insert(Layer::Original, original);
+    let analysis = SceneAnalysis {
+        image: small,
+        intrinsic,
+        normals,
+        valid,
+        fit,
+        light,
+        warnings,
+    };
+    Ok(SceneData {
+        path,
+        full: Arc::new(full),
+        display: Arc::new(display),
+        scale,
+        analysis: Arc::new(analysis),
+        albedo,
+        shading,
+        normals: dnormals,
+        shading_gain: gain,
+        images,
+    })
+}
+
+/// Looks for `mask.*` beside an object image that has no alpha (the layout of
+/// the shared examples' `foregrounds/<name>/image.png` + `mask.png`).
+fn sibling_mask(image: &Path) -> Option<PathBuf> {
+    let dir = image.parent()?;
+    crate::decode::find_image(dir, "mask").filter(|m| m != image)
+}
+
+/// Decodes (or generates) an object and its mask.
+pub fn load_object(
+    jc: &JobContext,
+    source: &Source,
+    opts: &Options,
+    demo_size: (usize, usize),
+) -> Result<ObjectSource> {
+    jc.stage(0)?;
+    let (path, raster, mut mask_path) = match source {
+        Source::Demo => (None, demo::demo(demo_size.0, demo_size.1).object, None),
+        Source::File { path, mask } => (
+            Some(path.clone()),
+            load_raster(path, opts.limits)?,
+            mask.clone(),
+        ),
+    };
+    jc.stage(1)?;
+    let mut note = None;
+    let alpha = raster
+        .alpha()
+        .filter(|a| a.data.iter().any(|&v| v < 1.0 - 1.0 / 255.0));
+    let mask = match (&mask_path, alpha, &path) {
+        (Some(m), _, _) => load_mask(m, opts.limits)?,
+        (None, Some(a), _) => a,
+        (None, None, Some(p)) => match sibling_mask(p) {
+            Some(m) => {
+                note = Some(format!(
+                    "object has no alpha: using the mask beside it: {}",
+                    m.display()
+                ));
+                let mask = load_mask(&m, opts.limits)?;
+                mask_path = Some(m);
+                mask
+            }
+            None => return Err(crate::Error::NoMask { path: p.clone() }.into()),
+        },
+        (None, None, None) => bail!("the demo object has no alpha"),
+    };
+    let mask_file = mask_path
+        .clone()
+        .or_else(|| path.clone())
+        .unwrap_or_default();
+    check_mask(&mask, raster.width(), raster.height(), &mask_file)?;
+    let linear = raster.to_linear(opts.transfer);
+    let (ow, oh) = fit_within(linear.width, linear.height, 1024);
+    let small = resize_rgb(&linear, ow, oh);
+    let small_mask = resize_plane(&mask, ow, oh);
+    let lut = SrgbLut::default();
+    let px = small
+        .data
+        .iter()
+        .zip(&small_mask.data)
+        .map(|(p, &a)| {
+            let a = (a.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
+            Color32::from_rgba_unmultiplied(lut.encode(p[0]), lut.encode(p[1]), lut.encode(p[2]), a)
+        })
+        .collect();
+    Ok(ObjectSource {
+        path,
+        mask_path,
+        linear: Arc::new(linear),
+        mask: Arc::new(mask),
+        overlay: ColorImage::new([ow, oh], px),
+        note,
+    })
+}
+
+/// The placement in display pixels.
+#[must_use]
+pub fn display_placement(p: Placement, scale: f32) -> Placement {
+    Placement {
+        center: [p.center[0] * scale, p.center[1] * scale],
+        scale: p.scale * scale,
+    }
+}
+
+/// Pastes the object at `placement` onto the display background and analyses its crop.
+pub fn analyse_placed(
+    jc: &JobContext,
+    id: u64,
+    scene: &SceneData,
+    object: &ObjectSource,
+    placement: Placement,
+    stages: &Stages,
+    opts: &Options,
+) -> Result<Placed> {
+    jc.stage(0)?;
+    let dp = display_placement(placement, scene.scale);
+    let Some((composite, mask)) = paste(
+        &scene.display,
+        &object.linear,
+        &object.mask,
+        dp,
+        opts.transfer,
+    ) else {
+        bail!("the object lies wholly outside the background; drag it back into the frame");
+    };
+    let rect = object_rect(&mask, opts.margin)
+        .context("the object covers no pixel of the background at this placement")?;
+    let image = composite.linear_region(rect, opts.transfer);
+    let crop_mask = mask.crop(rect).map(|a| a.clamp(0.0, 1.0));
+    jc.stage(1)?;
+    let intrinsic = stages.intrinsic.decompose(&image)?;
+    jc.stage(2)?;
+    let normals = stages
+        .normals
+        .object_normals(&image, &intrinsic.shading, &crop_mask)?;
+    jc.stage(3)?;
+    let depth = stages.depth.depth(&image, &normals, &crop_mask)?;
+    let analysis = ObjectAnalysis {
+        rect,
+        image,
+        mask: crop_mask,
+        intrinsic,
+        normals,
+        depth,
+    };
+    let estimate = match_light_scale(&scene.analysis.light, &analysis);
+    jc.stage(4)?;
+    let surround = analysis.mask.map(|a| if a <= 0.0 { 1.0 } else { 0.0 });
+    let gain = shading_gain(&analysis.intrinsic.shading, Some(&surround));
+    let lut = SrgbLut::default();
+    let mut images = scene.images.clone();
+    let original = rgb_image(&composite.to_linear(opts.transfer), &lut);
+    images.insert(Layer::Original, original.clone());
+    images.insert(Layer::Composite, original);
+    images.insert(Layer::Mask, grey_image(&mask, 1.0, false, &lut));
+    // Static object layers: blended into the background's under the mask.
+    let a = &analysis.mask;
+    let blend_rgb_block = |img: &mut ColorImage, crop: &Rgb| {
+        let bl = rgb_image(crop, &lut);
+        blend_block(img, rect, &bl, a);
+    };
+    if let Some(img) = images.get_mut(&Layer::Albedo) {
+        blend_rgb_block(img, &analysis.intrinsic.albedo);
+    }
+    if let Some(img) = images.get_mut(&Layer::Normals) {
+        blend_block(img, rect, &normals_image(&analysis.normals), a);
+    }
+    if let Some(img) = images.get_mut(&Layer::Depth) {
+        blend_block(img, rect, &grey_image(&analysis.depth, 1.0, false, &lut), a);
+    }
+    Ok(Placed {
+        id,
+        placement,
+        analysis: Arc::new(analysis),
+        composite: Arc::new(composite),
+        mask: Arc::new(mask),
+        estimate,
+        shading_gain: gain,
+        images,
+    })
+}
+
+/// `img[rect] = a block + (1 - a) img[rect]` (display values, for layer views).
+pub fn blend_block(img: &mut ColorImage, rect: crate::buffer::Rect, block: &ColorImage, a: &Plane) {
+    let w = img.width();
+    for y in 0..rect.height {
+        for x in 0..rect.width {
+            let i = (rect.y + y) * w + rect.x + x;
+            let j = y * rect.width + x;
+            let (Some(&k), Some(&b)) = (a.data.get(j), block.pixels.get(j)) else {
+                continue;
+            };
+            if k <= 0.0 || i >= img.pixels.len() {
+                continue;
+            }
+            let o = img.pixels[i];
+            let mix = |p: u8, q: u8| (k * f32::from(p) + (1.0 - k) * f32::from(q) + 0.5) as u8;
+            img.pixels[i] =
+                Color32::from_rgb(mix(b.r(), o.r()), mix(b.g(), o.g()), mix(b.b(), o.b()));
+        }
+    }
+}
+
+/// Output formats of the composite export.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExportFormat {
+    Png8,
+    Png16,
+    Exr,
+}
+
+impl ExportFormat {
+    /// Label in the export window.
+    #[must_use]
+    pub fn label(self) -> &'static str {
+        match self {
+            ExportFormat::Png8 => "PNG 8-bit",
+            ExportFormat::Png16 => "PNG 16-bit",
+            ExportFormat::Exr => "EXR (linear float)",
+        }
+    }
+
+    /// File extension.
+    #[must_use]
+    pub fn extension(self) -> &'static str {
+        match self {
+            ExportFormat::Png8 | ExportFormat::Png16 => "png",
+            ExportFormat::Exr => "exr",
+        }
+    }
+}
+
+/// What to export.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ExportTarget {
+    /// The composite at full resolution.
+    Composite { path: PathBuf, format: ExportFormat },
+    /// Every layer (and the full-resolution composite as `relit.png`) into a folder.
+    Layers { dir: PathBuf },
+}
+
+/// File the layer export writes besides [`crate::pipeline::LAYER_FILES`].
+pub const LAYERS_COMPOSITE: &str = "relit.png";
+
+/// Everything an export needs, owned.
+pub struct ExportRequest {
+    pub target: ExportTarget,
+    pub scene: Arc<SceneData>,
+    pub object: Arc<ObjectSource>,
+    pub edit: Edit,
+    /// The albedo edit the editor shows (applied as is, not re-estimated).
+    pub albedo_edit: crate::harmonize::AlbedoEdit,
+    pub stages: Stages,
+    pub opts: Options,
+}
+
+impl ExportRequest {
+    fn inputs(&self) -> Vec<PathBuf> {
+        [&self.scene.path, &self.object.path, &self.object.mask_path]
+            .into_iter()
+            .flatten()
+            .cloned()
+            .collect()
+    }
+}
+
+/// Runs the pipeline at full resolution with the editor's settings and writes
+/// the result atomically. Returns the path written.
+pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
+    let inputs = req.inputs();
+    let input_refs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    match &req.target {
+        ExportTarget::Composite { path, .. } => {
+            crate::export::check_not_input(path, &input_refs)?;
+        }
+        ExportTarget::Layers { dir } => {
+            for name in crate::pipeline::LAYER_FILES
+                .iter()
+                .chain([&LAYERS_COMPOSITE])
+            {
+                crate::export::check_not_input(&dir.join(name), &input_refs)?;
+            }
+        }
+    }
+    jc.stage(0)?;
+    let t = req.opts.transfer;
+    let Some((composite, mask)) = paste(
+        &req.scene.full,
+        &req.object.linear,
+        &req.object.mask,
+        req.edit.placement,
+        t,
+    ) else {
+        bail!("the object lies wholly outside the background: nothing to export");
+    };
+    let rect = object_rect(&mask, req.opts.margin).context("the object covers no pixel")?;
+    let (w, h) = fit_within(rect.width, rect.height, req.opts.max_size);
+    let image = resize_rgb(&composite.linear_region(rect, t), w, h);
+    let crop_mask = resize_plane(&mask.crop(rect), w, h).map(|a| a.clamp(0.0, 1.0));
+    jc.stage(1)?;
+    let intrinsic = req.stages.intrinsic.decompose(&image)?;
+    jc.stage(2)?;
+    let normals = req
+        .stages
+        .normals
+        .object_normals(&image, &intrinsic.shading, &crop_mask)?;
+    jc.stage(3)?;
+    let depth = req.stages.depth.depth(&image, &normals, &crop_mask)?;
+    let object = ObjectAnalysis {
+        rect,
+        image,
+        mask: crop_mask,
+        intrinsic,
+        normals,
+        depth,
+    };
+    jc.stage(4)?;
+    let light: LightEdit = req.edit.light;
+    let alb = render::albedo_with_edit(&object, &req.albedo_edit);
+    let lam = render::lambertian(&object, &light);
+    let refined = if req.edit.reshading {
+        render::reshade(req.stages.reshader.as_ref(), &object, &lam)?
+    } else {
+        lam.clone()
+    };
+    let relit = render::relit(&object, &light, lam, refined, &alb);
+    let out = render_full(&composite, &mask, &object, &relit, t);
+    jc.stage(5)?;
+    match &req.target {
+        ExportTarget::Composite { path, format } => {
+            write_composite(&out, path, *format, t)?;
+            Ok(path.clone())
+        }
+        ExportTarget::Layers { dir } => {
+            let h = Harmonization {
+                composite: out,
+                scene: (*req.scene.analysis).clone(),
+                object,
+                relit,
+                light: light.light(),
+            };
+            h.write_layers(dir, &req.stages)?;
+            write_composite(
+                &h.composite,
+                &dir.join(LAYERS_COMPOSITE),
+                ExportFormat::Png16,
+                t,
+            )?;
+            Ok(dir.clone())
+        }
+    }
+}
+
+/// Writes a composite as 8/16-bit PNG or linear EXR (atomically).
+pub fn write_composite(
+    out: &Raster,
+    path: &Path,
+    format: ExportFormat,
+    t: crate::color::Transfer,
+) -> Result<()> {
+    let raster = match format {
+        ExportFormat::Png8 => {
+            if out.is_float() {
+                Raster::from_linear_u8(&out.to_linear(t), t)
+            } else {
+                Raster::Rgb8(out.to_dynamic().to_rgb8())
+            }
+        }
+        ExportFormat::Png16 => {
+            if out.is_float() {
+                out.clone()
+            } else {
+                Raster::Rgb16(out.to_dynamic().to_rgb16())
+            }
+        }
+        ExportFormat::Exr => out.clone(),
+    };
+    crate::export::save_raster(&raster, path, t)?;
+    Ok(())
+}

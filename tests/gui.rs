@@ -1,0 +1,341 @@
+//! The editor driven headless through egui_kittest: real widgets get real
+//! pointer and key events, and the tests check the state they change.
+//! Snapshot images (tests/snapshots/*.png) are regenerated with
+//! `UPDATE_SNAPSHOTS=1 cargo test --test gui`.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use eframe::egui::{self, Key, Modifiers, Pos2, Vec2};
+use egui_kittest::kittest::Queryable;
+use egui_kittest::Harness;
+use relight::gui::edit::LightEdit;
+use relight::gui::light_sphere::{light_sphere_ui, LABEL as SPHERE};
+use relight::gui::{EditorApp, EditorConfig};
+
+fn config() -> EditorConfig {
+    EditorConfig {
+        demo_size: (320, 200),
+        display_max: 400,
+        ..EditorConfig::default()
+    }
+}
+
+fn harness(app: EditorApp) -> Harness<'static, EditorApp> {
+    Harness::builder()
+        .with_size([1100.0, 760.0])
+        .build_ui_state(|ui, app: &mut EditorApp| app.ui(ui), app)
+}
+
+/// Steps until the editor has no work left (jobs, pending analysis, re-shading).
+fn settle(h: &mut Harness<'static, EditorApp>) {
+    let t0 = Instant::now();
+    let mut idle = 0;
+    while idle < 3 {
+        h.step();
+        if h.state().is_busy() {
+            idle = 0;
+            std::thread::sleep(Duration::from_millis(5));
+        } else {
+            idle += 1;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(180),
+            "editor never settled"
+        );
+    }
+}
+
+fn demo_harness() -> Harness<'static, EditorApp> {
+    let mut h = harness(EditorApp::new(config()));
+    settle(&mut h);
+    assert!(
+        h.state().is_ready(),
+        "demo not ready: {:?}",
+        h.state().errors()
+    );
+    h
+}
+
+/// Presses at `from`, moves in `steps` steps to `to`, releases.
+fn drag(h: &mut Harness<'static, EditorApp>, from: Pos2, to: Pos2, steps: usize) {
+    h.hover_at(from);
+    h.step();
+    h.drag_at(from);
+    h.step();
+    for i in 1..=steps {
+        let t = i as f32 / steps as f32;
+        h.hover_at(from + (to - from) * t);
+        h.step();
+    }
+    h.drop_at(to);
+    h.step();
+}
+
+#[test]
+fn dragging_on_the_sphere_sets_the_light_and_undo_restores_it() {
+    let mut h = demo_harness();
+    let before = h.state().edit.light;
+    let previews = h.state().stats.preview_times.len();
+    let rect = h.get_by_label(SPHERE).rect();
+    let c = rect.center();
+    // Drag to the upper left of the sphere.
+    let to = c + Vec2::new(-0.35 * rect.width(), -0.25 * rect.height());
+    drag(&mut h, c, to, 6);
+    settle(&mut h);
+    let after = h.state().edit.light;
+    assert!(after.direction[0] < -0.5, "{:?}", after.direction);
+    assert!(after.direction[1] > 0.3, "{:?}", after.direction);
+    assert!(after.direction[2] >= 0.0);
+    assert_eq!(after.strength, before.strength);
+    // Every drag frame updated the live preview.
+    assert!(h.state().stats.preview_times.len() >= previews + 3);
+
+    // One undo step for the whole drag.
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    settle(&mut h);
+    assert_eq!(h.state().edit.light, before);
+    h.key_press_modifiers(Modifiers::COMMAND.plus(Modifiers::SHIFT), Key::Z);
+    settle(&mut h);
+    assert_eq!(h.state().edit.light, after);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Y);
+    settle(&mut h);
+    assert_eq!(h.state().edit.light, after);
+}
+
+#[test]
+fn sliders_change_ambient_and_strength() {
+    let mut h = demo_harness();
+    h.get_by_role_and_label(egui::Role::Slider, "Ambient")
+        .set_value_accesskit(0.7);
+    settle(&mut h);
+    assert!((h.state().edit.light.ambient - 0.7).abs() < 1e-3);
+    h.get_by_role_and_label(egui::Role::Slider, "Strength")
+        .set_value_accesskit(2.5);
+    settle(&mut h);
+    assert!((h.state().edit.light.strength - 2.5).abs() < 1e-3);
+    // Two gestures, two undo steps.
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    settle(&mut h);
+    assert!((h.state().edit.light.ambient - 0.7).abs() < 1e-3);
+    assert!((h.state().edit.light.strength - 2.5).abs() > 1e-3);
+    // Reset to estimate brings the fitted light back.
+    h.get_by_label("Reset to estimate").click();
+    settle(&mut h);
+    let est = h.state().estimate().unwrap();
+    assert_eq!(h.state().edit.light.ambient, est.ambient);
+}
+
+#[test]
+fn dragging_the_object_moves_it_and_reanalyses() {
+    let mut h = demo_harness();
+    let p0 = h.state().edit.placement;
+    let from = h.state().object_screen_center().unwrap();
+    drag(&mut h, from, from + Vec2::new(40.0, -10.0), 5);
+    // While the new placement waits for analysis, the editor is busy (fast preview shown).
+    settle(&mut h);
+    let p1 = h.state().edit.placement;
+    assert!(p1.center[0] > p0.center[0] + 5.0, "{p0:?} -> {p1:?}");
+    assert!(p1.center[1] < p0.center[1]);
+    assert!(h.state().is_ready());
+    // Arrow keys nudge; the object may leave the frame partly.
+    for _ in 0..3 {
+        h.key_press_modifiers(Modifiers::SHIFT, Key::ArrowLeft);
+    }
+    settle(&mut h);
+    assert!(h.state().edit.placement.center[0] < p1.center[0] - 20.0);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    settle(&mut h);
+    assert!(h.state().edit.placement.center[0] < p1.center[0]);
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+}
+
+#[test]
+fn digit_keys_switch_layers() {
+    let mut h = demo_harness();
+    assert!(h.query_by_label("Normals pane").is_some());
+    h.key_press(Key::Num3);
+    settle(&mut h);
+    assert!(h.query_by_label("Shading pane").is_some());
+    assert!(h.query_by_label("Albedo pane").is_none());
+    h.key_press(Key::Escape);
+    settle(&mut h);
+    assert!(h.query_by_label("Albedo pane").is_some());
+}
+
+fn set_text(h: &mut Harness<'static, EditorApp>, label: &str, text: &str) {
+    h.get_by_label(label).focus();
+    h.step();
+    h.key_press_modifiers(Modifiers::COMMAND, Key::A);
+    h.step();
+    h.get_by_label(label).type_text(text);
+    h.step();
+}
+
+#[test]
+fn export_writes_the_composite_and_the_layers() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = demo_harness();
+    h.key_press_modifiers(Modifiers::COMMAND, Key::E);
+    settle(&mut h);
+    let out = dir.path().join("out.png");
+    set_text(&mut h, "Composite file", out.to_str().unwrap());
+    h.get_by_label("Export composite").click();
+    settle(&mut h);
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    let img = image::open(&out).unwrap();
+    assert_eq!((img.width(), img.height()), (320, 200));
+    assert_eq!(img.color(), image::ColorType::Rgb16);
+    // EXR.
+    h.get_by_label("EXR (linear float)").click();
+    settle(&mut h);
+    h.get_by_label("Export composite").click();
+    settle(&mut h);
+    assert!(out.with_extension("exr").is_file());
+    // All layers.
+    let layers = dir.path().join("layers");
+    set_text(&mut h, "Layers folder", layers.to_str().unwrap());
+    h.get_by_label("Export all layers").click();
+    settle(&mut h);
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    for f in relight::pipeline::LAYER_FILES
+        .iter()
+        .chain([&relight::gui::session::LAYERS_COMPOSITE])
+    {
+        assert!(layers.join(f).is_file(), "missing {f}");
+    }
+    // No temporary files left behind.
+    assert!(std::fs::read_dir(dir.path()).unwrap().all(|e| !e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .ends_with(".tmp")));
+}
+
+#[derive(Debug)]
+struct Dropped(PathBuf);
+
+impl egui::DroppedFile for Dropped {
+    fn path(&self) -> &Path {
+        &self.0
+    }
+    fn bytes(&self) -> Result<Vec<u8>, String> {
+        std::fs::read(&self.0).map_err(|e| e.to_string())
+    }
+}
+
+fn drop_file(h: &mut Harness<'static, EditorApp>, path: &Path, right_half: bool) {
+    let pane = h.get_by_label("Composite pane").rect();
+    let x = if right_half {
+        pane.right() - 10.0
+    } else {
+        20.0
+    };
+    h.hover_at(Pos2::new(x, pane.center().y));
+    h.step();
+    h.input_mut()
+        .dropped_files
+        .push(Arc::new(Dropped(path.to_owned())));
+    h.step();
+}
+
+#[test]
+fn a_corrupt_file_shows_an_error_and_keeps_the_session() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("broken.png");
+    std::fs::write(&bad, b"\x89PNG\r\n\x1a\nthis is not a png").unwrap();
+    let mut h = demo_harness();
+    let light = h.state().edit.light;
+    drop_file(&mut h, &bad, false);
+    settle(&mut h);
+    let errors = h.state().errors().join("\n");
+    assert!(errors.contains("broken.png"), "{errors}");
+    assert!(h.query_by_label_contains("cannot decode").is_some());
+    // The session is intact: still the demo scene, same light, still ready.
+    assert!(h.state().has_scene());
+    assert!(h.state().background_path().is_none());
+    assert_eq!(h.state().edit.light, light);
+    assert!(h.state().is_ready());
+    h.get_by_label("Dismiss").click();
+    settle(&mut h);
+    assert!(h.state().errors().is_empty());
+
+    // A malformed project, too.
+    let proj = dir.path().join("x.relight.json");
+    std::fs::write(&proj, "{\"version\": 1, \"edit\": 3}").unwrap();
+    drop_file(&mut h, &proj, true);
+    settle(&mut h);
+    let errors = h.state().errors().join("\n");
+    assert!(errors.contains("malformed project"), "{errors}");
+    assert_eq!(h.state().edit.light, light);
+}
+
+#[test]
+fn a_saved_project_reopens_with_its_edit() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = demo_harness();
+    h.get_by_role_and_label(egui::Role::Slider, "Ambient")
+        .set_value_accesskit(0.9);
+    settle(&mut h);
+    let p = dir.path().join("demo.relight.json");
+    h.state_mut().save_project(&p);
+    let edit = h.state().edit;
+    let mut h2 = harness(EditorApp::new(EditorConfig {
+        project: Some(p),
+        ..config()
+    }));
+    settle(&mut h2);
+    assert!(h2.state().is_ready());
+    assert_eq!(h2.state().edit, edit);
+}
+
+fn crop(img: &image::RgbaImage, r: egui::Rect, ppp: f32) -> image::RgbaImage {
+    let x = (r.min.x * ppp).round() as u32;
+    let y = (r.min.y * ppp).round() as u32;
+    let w = ((r.width() * ppp).round() as u32).min(img.width() - x);
+    let h = ((r.height() * ppp).round() as u32).min(img.height() - y);
+    image::imageops::crop_imm(img, x, y, w, h).to_image()
+}
+
+#[test]
+fn snapshot_light_sphere() {
+    let light = LightEdit::default().with_direction(glam::Vec3::new(-0.6, 0.5, 0.62));
+    let mut h = Harness::builder().with_size([170.0, 170.0]).build_ui_state(
+        |ui, l: &mut LightEdit| {
+            light_sphere_ui(ui, l, Some(glam::Vec3::new(0.3, 0.3, 0.9)), 1.0, 150.0);
+        },
+        light,
+    );
+    h.run();
+    h.snapshot("light_sphere");
+}
+
+#[test]
+fn snapshot_relit_demo_composite() {
+    let mut h = demo_harness();
+    // A fixed light, so the picture does not depend on the estimate's details.
+    h.state_mut().edit.light = LightEdit::default().with_direction(glam::Vec3::new(-0.7, 0.4, 0.6));
+    h.key_press(Key::Num1);
+    settle(&mut h);
+    let pane = h.get_by_label("Composite pane").rect();
+    let img = h.render().unwrap();
+    let small = image::imageops::thumbnail(&crop(&img, pane, 1.0), 360, 240);
+    egui_kittest::image_snapshot(&small, "demo_composite_lit_from_left");
+    // Pixels: light from the left makes the ball's left half brighter than from the right.
+    let c = h.state().object_screen_center().unwrap();
+    let lum = |img: &image::RgbaImage, dx: f32| {
+        let p = img.get_pixel((c.x + dx) as u32, c.y as u32).0;
+        u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2])
+    };
+    let left_lit = lum(&img, -25.0);
+    h.state_mut().edit.light = LightEdit::default().with_direction(glam::Vec3::new(0.7, 0.4, 0.6));
+    settle(&mut h);
+    let img2 = h.render().unwrap();
+    assert!(
+        left_lit > lum(&img2, -25.0) + 20,
+        "{left_lit} vs {}",
+        lum(&img2, -25.0)
+    );
+}
