@@ -146,9 +146,10 @@ fn dragging_the_object_moves_it_and_reanalyses() {
     }
     settle(&mut h);
     assert!(h.state().edit.placement.center[0] < p1.center[0] - 20.0);
+    // Nudges in quick succession are one gesture: one undo step back to p1.
     h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
     settle(&mut h);
-    assert!(h.state().edit.placement.center[0] < p1.center[0]);
+    assert_eq!(h.state().edit.placement, p1);
     assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
 }
 
