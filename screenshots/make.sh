@@ -5,10 +5,10 @@
 #
 # Needs xvfb-run (apt: xvfb xauth) and Mesa's software renderer (apt:
 # mesa-vulkan-drivers libvulkan1); the real-photo shot reads ../shared/examples.
-# PROFILE=dev uses the debug build (slower analysis, same pictures).
+# PROFILE=release for the optimised build (same pictures, faster analysis).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PROFILE=${PROFILE:-release}
+PROFILE=${PROFILE:-dev}
 cargo build --profile "$PROFILE" --bin relight
 dir=release
 [ "$PROFILE" = dev ] && dir=debug
