@@ -58,6 +58,17 @@ pub enum Error {
     /// The re-shading stage failed.
     #[error("re-shading failed: {0}")]
     Reshade(String),
+    /// A model file is missing, unreadable, corrupt, breaks its slot's
+    /// contract (the reason says what the contract expects), or produced
+    /// NaN/infinite values. `path` is the model file (or `built-in ...`).
+    #[error("model {reason}: {}", path.display())]
+    Model { path: PathBuf, reason: String },
+    /// No inference backend could be started (neither ONNX Runtime nor tract).
+    #[error("inference backend unavailable: {0}")]
+    Backend(String),
+    /// A configuration file could not be read or parsed.
+    #[error("invalid configuration ({reason}): {}", path.display())]
+    Config { path: PathBuf, reason: String },
 }
 
 /// `Result` with the library's [`Error`].

@@ -6,7 +6,8 @@
 //! shading for the object ([`shading`]), refines it ([`reshade`]), matches the
 //! object's albedo colours ([`harmonize`]) and recombines at full resolution
 //! ([`compose`], [`output`]). [`pipeline`] runs the stages in order; the CLI and
-//! the editor are thin front ends over it.
+//! the editor are thin front ends over it. [`infer`] runs ONNX models in the
+//! learned stages' slots (ONNX Runtime when present, tract otherwise).
 
 pub mod buffer;
 pub mod color;
@@ -17,6 +18,7 @@ pub mod error;
 pub mod export;
 pub mod filter;
 pub mod harmonize;
+pub mod infer;
 pub mod intrinsic;
 pub mod light;
 pub mod normals;

@@ -25,12 +25,42 @@ use crate::resample::{fit_within, resize_plane, resize_rgb};
 use crate::reshade::{NoReshade, ReshadeInput, Reshader};
 use crate::shading::lambertian_composite;
 
-/// The estimators and the re-shader the pipeline runs; each can be replaced.
+/// A method that estimates the object's albedo edit (paper section 3.1)
+/// for [`AlbedoMode::Auto`]. The built-in is [`StatisticsHarmonizer`]; the
+/// `albedo` model slot ([`crate::infer`]) plugs in a network.
+pub trait AlbedoHarmonizer: Send + Sync {
+    /// A short name for logs and the status bar.
+    fn name(&self) -> &str;
+    /// The edit for the object selected by the soft `mask` in the working
+    /// crop's albedo `albedo` (linear RGB), moved `strength` in [0,1] of the
+    /// way from the identity.
+    fn estimate(&self, albedo: &Rgb, mask: &Plane, strength: f32) -> Result<AlbedoEdit>;
+}
+
+/// Closed-form statistics matching of the object's albedo against its
+/// surroundings in the crop (mask 0) ([`estimate_edit`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StatisticsHarmonizer;
+
+impl AlbedoHarmonizer for StatisticsHarmonizer {
+    fn name(&self) -> &str {
+        "statistics matching"
+    }
+
+    fn estimate(&self, albedo: &Rgb, mask: &Plane, strength: f32) -> Result<AlbedoEdit> {
+        let surround = mask.map(|m| if m <= 0.0 { 1.0 } else { 0.0 });
+        Ok(estimate_edit(albedo, mask, albedo, &surround, strength))
+    }
+}
+
+/// The estimators and the re-shader the pipeline runs; each can be replaced
+/// ([`crate::infer::build_stages`] builds them from the model configuration).
 #[derive(Clone)]
 pub struct Stages {
     pub intrinsic: Arc<dyn IntrinsicEstimator>,
     pub normals: Arc<dyn NormalsEstimator>,
     pub depth: Arc<dyn DepthEstimator>,
+    pub albedo: Arc<dyn AlbedoHarmonizer>,
     pub reshader: Arc<dyn Reshader>,
 }
 
@@ -41,6 +71,7 @@ impl Default for Stages {
             intrinsic: Arc::new(RetinexDecomposer::default()),
             normals: Arc::new(ClassicalNormals::default()),
             depth: Arc::new(NormalsIntegratedDepth),
+            albedo: Arc::new(StatisticsHarmonizer),
             reshader: Arc::new(NoReshade),
         }
     }
@@ -52,6 +83,7 @@ impl std::fmt::Debug for Stages {
             .field("intrinsic", &self.intrinsic.name())
             .field("normals", &self.normals.name())
             .field("depth", &self.depth.name())
+            .field("albedo", &self.albedo.name())
             .field("reshader", &self.reshader.name())
             .finish()
     }
@@ -271,10 +303,7 @@ pub fn relight(
         )));
     }
     let edit = match albedo {
-        AlbedoMode::Auto { strength } => {
-            let surround = object.mask.map(|m| if m <= 0.0 { 1.0 } else { 0.0 });
-            estimate_edit(a, &object.mask, a, &surround, strength)
-        }
+        AlbedoMode::Auto { strength } => stages.albedo.estimate(a, &object.mask, strength)?,
         AlbedoMode::Manual(e) => e,
         AlbedoMode::Off => AlbedoEdit::default(),
     };

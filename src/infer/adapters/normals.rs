@@ -1,0 +1,143 @@
+//! The `normals` slot: a network that maps RGB to camera-space normals.
+//!
+//! Input `[1, 3, H, W]` RGB in [0,1] (`input = "srgb"` by default, or
+//! `"linear"`; optional ImageNet `normalize`). Output `[1, 3, H, W]` normals
+//! in the configured axes and range, converted to relight's camera space
+//! (x right, y up, z toward the viewer) and renormalised:
+//!
+//! - `convention = "relight"` (alias `opengl`): used as is;
+//! - `convention = "opencv"` (x right, y down, z away from the viewer; the
+//!   camera axes of MoGe / MoGe-2 and Metric3D v2): `(x, y, z) -> (x, -y, -z)`,
+//!   so a wall facing the camera, `(0, 0, -1)` in OpenCV axes, becomes `(0, 0, 1)`;
+//! - `range = "signed"` for components in [-1, 1], `"unit"` for `(n + 1) / 2`.
+//!
+//! Scene and object normals both come from the same forward pass on the
+//! image given (the whole background, or the object's crop with its
+//! surroundings); the mask is not fed to the network.
+
+use glam::Vec3;
+
+use super::{encode_rgb, Runner};
+use crate::buffer::{Image, Normals, Plane, Rgb};
+use crate::error::Result;
+use crate::infer::config::{
+    InputEncoding, Normalization, NormalsConvention, NormalsRange, SlotConfig,
+};
+use crate::normals::NormalsEstimator;
+use crate::resample::resize_rgb;
+
+/// `n` resized to `width x height`, renormalised (`+z` where a value degenerates).
+#[must_use]
+pub fn resize_normals(n: &Normals, width: usize, height: usize) -> Normals {
+    if (n.width, n.height) == (width, height) {
+        return n.clone();
+    }
+    let rgb = n.map(|v| [v.x, v.y, v.z]);
+    resize_rgb(&rgb, width, height).map(|p| Vec3::from_array(p).normalize_or(Vec3::Z))
+}
+
+/// One model output value converted to a relight unit normal.
+#[must_use]
+pub fn decode_normal(v: [f32; 3], convention: NormalsConvention, range: NormalsRange) -> Vec3 {
+    let mut n = Vec3::from_array(v);
+    if range == NormalsRange::Unit {
+        n = n * 2.0 - Vec3::ONE;
+    }
+    if convention == NormalsConvention::Opencv {
+        n = Vec3::new(n.x, -n.y, -n.z);
+    }
+    n.normalize_or(Vec3::Z)
+}
+
+/// A normals network in the `normals` slot.
+#[derive(Clone, Debug)]
+pub struct OnnxNormals {
+    runner: Runner,
+    encoding: InputEncoding,
+    normalize: Normalization,
+    convention: NormalsConvention,
+    range: NormalsRange,
+    name: String,
+}
+
+impl OnnxNormals {
+    /// Wraps a runner bound to the `normals` slot, with the slot's options.
+    #[must_use]
+    pub fn new(runner: Runner, cfg: &SlotConfig) -> Self {
+        let name = format!("onnx {}", runner.model.source().display());
+        Self {
+            runner,
+            encoding: cfg.input.unwrap_or_default(),
+            normalize: cfg.normalize.unwrap_or_default(),
+            convention: cfg.convention.unwrap_or_default(),
+            range: cfg.range.unwrap_or_default(),
+            name,
+        }
+    }
+
+    /// Normals of `image`, at its size.
+    pub fn predict(&self, image: &Rgb) -> Result<Normals> {
+        let t = encode_rgb(image, self.encoding, self.normalize);
+        let out = self.runner.run_working(&t)?;
+        let n = out.width * out.height;
+        let (cx, cy, cz) = (
+            out.channel(0),
+            out.channel(1),
+            out.channel(2.min(out.channels - 1)),
+        );
+        let data = (0..n)
+            .map(|i| decode_normal([cx[i], cy[i], cz[i]], self.convention, self.range))
+            .collect();
+        let small = Image {
+            width: out.width,
+            height: out.height,
+            data,
+        };
+        Ok(resize_normals(&small, image.width, image.height))
+    }
+}
+
+impl NormalsEstimator for OnnxNormals {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn scene_normals(&self, image: &Rgb, _shading: &Plane) -> Result<Normals> {
+        self.predict(image)
+    }
+
+    fn object_normals(&self, image: &Rgb, _shading: &Plane, _mask: &Plane) -> Result<Normals> {
+        self.predict(image)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn opencv_axes_map_to_relight() {
+        let n = decode_normal(
+            [0.0, 0.0, -1.0],
+            NormalsConvention::Opencv,
+            NormalsRange::Signed,
+        );
+        assert!((n - Vec3::Z).length() < 1e-6);
+        let n = decode_normal(
+            [0.48, 0.36, -0.8],
+            NormalsConvention::Opencv,
+            NormalsRange::Signed,
+        );
+        assert!((n - Vec3::new(0.48, -0.36, 0.8)).length() < 1e-6);
+        // (n+1)/2 storage of +y (up) in relight axes.
+        let n = decode_normal(
+            [0.5, 1.0, 0.5],
+            NormalsConvention::Relight,
+            NormalsRange::Unit,
+        );
+        assert!((n - Vec3::Y).length() < 1e-6);
+        // Degenerate output: facing the viewer.
+        let n = decode_normal([0.0; 3], NormalsConvention::Relight, NormalsRange::Signed);
+        assert_eq!(n, Vec3::Z);
+    }
+}
