@@ -201,6 +201,18 @@ struct Gradients<'a> {
     wy: &'a [f32],
 }
 
+/// Dot product summed over fixed chunks in order, so the result (and the
+/// decomposition) is the same on every run whatever rayon's scheduling.
+fn ordered_dot(a: &[f64], b: &[f64]) -> f64 {
+    const CHUNK: usize = 4096;
+    let partial: Vec<f64> = a
+        .par_chunks(CHUNK)
+        .zip(b.par_chunks(CHUNK))
+        .map(|(x, y)| x.iter().zip(y).map(|(x, y)| x * y).sum::<f64>())
+        .collect();
+    partial.iter().sum()
+}
+
 /// Weighted, screened least-squares integration: the `u` minimising
 /// `sum wx (dx u - gx)^2 + wy (dy u - gy)^2 + lambda (u - prior)^2`, by
 /// conjugate gradients preconditioned with the exact uniform-weight solver
@@ -248,10 +260,9 @@ fn weighted_integrate(
         let z = crate::poisson::solve_poisson_neumann(r.iter().map(|v| -v).collect(), w, h);
         z.data.into_iter().map(f64::from).collect()
     };
-    let dot = |a: &[f64], b: &[f64]| a.par_iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
     let mut z = precondition(&r);
     let mut p = z.clone();
-    let mut rz = dot(&r, &z);
+    let mut rz = ordered_dot(&r, &z);
     let r0 = rz.abs();
     let mut ap = vec![0.0f64; n];
     for _ in 0..iterations {
@@ -259,7 +270,7 @@ fn weighted_integrate(
             break;
         }
         apply_weighted(&p, wx, wy, lambda, w, h, &mut ap);
-        let pap = dot(&p, &ap);
+        let pap = ordered_dot(&p, &ap);
         if pap.is_nan() || pap <= 0.0 {
             break;
         }
@@ -267,7 +278,7 @@ fn weighted_integrate(
         u.par_iter_mut().zip(&p).for_each(|(u, p)| *u += alpha * p);
         r.par_iter_mut().zip(&ap).for_each(|(r, a)| *r -= alpha * a);
         z = precondition(&r);
-        let rz_new = dot(&r, &z);
+        let rz_new = ordered_dot(&r, &z);
         let beta = rz_new / rz;
         rz = rz_new;
         p.par_iter_mut()
@@ -339,12 +350,12 @@ impl RetinexDecomposer {
     fn gradients(&self, image: &Rgb) -> (Vec<f32>, [Vec<f32>; 4]) {
         let (w, h) = (image.width, image.height);
         let n = w * h;
-        let mean_lum = image
+        let lum: Vec<f64> = image
             .data
             .par_iter()
             .map(|&p| f64::from(crate::color::luminance(p)))
-            .sum::<f64>()
-            / n.max(1) as f64;
+            .collect();
+        let mean_lum = ordered_dot(&lum, &vec![1.0; n]) / n.max(1) as f64;
         let eps = (1e-3 * mean_lum as f32).max(1e-9);
         let log_lum: Vec<f32> = image
             .data
@@ -476,6 +487,17 @@ mod tests {
     use super::*;
     use crate::synthetic::{scene, SceneKind};
     use glam::Vec3;
+
+    #[test]
+    fn decomposition_is_repeatable_bit_for_bit() {
+        let s = scene(SceneKind::Blob, 320, 240, Vec3::new(0.5, 0.6, 0.7), 0.2, 9);
+        let d = RetinexDecomposer::default();
+        let a = d.decompose(&s.image).unwrap();
+        for _ in 0..3 {
+            let b = d.decompose(&s.image).unwrap();
+            assert!(a.shading.data == b.shading.data && a.albedo.data == b.albedo.data);
+        }
+    }
 
     fn check_invariants(image: &Rgb, d: &Intrinsic) {
         assert_eq!(
