@@ -11,7 +11,8 @@ colour). Renders, all diffuse-only path tracing (shadows, AO, interreflection):
   comp_b.png   with the object, light B                       (sRGB 8-bit)
   mask.png     the object's pixel coverage (linear 8-bit)
   truth.npz    S_a, S_b: true shading (luminance of image / luminance of albedo,
-               in the units of the written images, i.e. after the exposure);
+               in the units of the written images, i.e. after the exposure;
+               valid only where the pixel is entirely geometry, `cover`);
                A_a: albedo; N: camera-space normals (x right, y up, z to viewer);
                D: ray distance; valid_a/valid_b; mask (float coverage)
   meta.json    lights in camera space and true shading units, exposure, object...
@@ -179,13 +180,15 @@ def cam_frame(desc):
     return org, tgt, np.stack([r, u, -f])  # rows: camera x, y, z in world
 
 
-def build(mi, desc, tmpdir, light, with_object, with_env_only_object=False, spp=64, size=(256, 192), aov=True,
-          seed=0):
+def build(mi, desc, tmpdir, light, with_object, matte=None, spp=64, size=(256, 192), aov=True, seed=0):
+    """matte: None (the lit scene), "object" (only the object, black, under a
+    white environment: 1 - image = its pixel coverage) or "all" (every shape
+    black: 1 - image = geometry coverage; the rest of the pixel sees the sky)."""
     T = mi.ScalarTransform4f
     W, H = size
     org, tgt, _ = cam_frame(desc)
     sc = {"type": "scene"}
-    inner = {"type": "path", "max_depth": 6 if not with_env_only_object else 1}
+    inner = {"type": "path", "max_depth": 6 if matte is None else 1}
     if aov:
         sc["integrator"] = {"type": "aov", "aovs": "aa:albedo,nn:sh_normal,dd:depth", "inner": inner}
     else:
@@ -198,13 +201,16 @@ def build(mi, desc, tmpdir, light, with_object, with_env_only_object=False, spp=
     }
 
     def bsdf(tex, tile):
+        if matte is not None:
+            return black
         img, _ = tex
         return {"type": "diffuse", "reflectance": {"type": "bitmap", "bitmap": mi.Bitmap(img), "raw": True,
                                                     "to_uv": T().scale([tile, tile, 1])}}
 
-    if with_env_only_object:
+    black = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.0, 0.0, 0.0]}}
+    if matte is not None:
         sc["env"] = {"type": "constant", "radiance": {"type": "rgb", "value": [1.0, 1.0, 1.0]}}
-    else:
+    if matte is None:
         d = np.array(light["dir_world"])
         tint = np.array(light["tint"])
         if light["soft"]:
@@ -216,8 +222,10 @@ def build(mi, desc, tmpdir, light, with_object, with_env_only_object=False, spp=
         else:
             sc["sun"] = {"type": "directional", "direction": (-d).tolist(),
                          "irradiance": {"type": "rgb", "value": (tint * light["irradiance"]).tolist()}}
+    if matte is None:
         sc["env"] = {"type": "constant", "radiance": {"type": "rgb", "value": (
             np.array(light["ambient_tint"]) * light["ambient_radiance"]).tolist()}}
+    if matte != "object":
         sc["floor"] = {"type": "rectangle", "to_world": T().rotate([1, 0, 0], -90).scale([12, 12, 1]),
                        "bsdf": bsdf(desc["textures"]["floor"], desc["tile"]["floor"] * 3)}
         if desc["has_back"]:
@@ -233,8 +241,6 @@ def build(mi, desc, tmpdir, light, with_object, with_env_only_object=False, spp=
         M = G.rot_y(desc["obj_rot"]) @ G.scale(desc["obj_scale"], desc["obj_scale"], desc["obj_scale"])
         for i, p in enumerate(desc["parts"]):
             b = bsdf(desc["textures"]["obj"][i], desc["tile"]["obj"])
-            if with_env_only_object:
-                b = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.0, 0.0, 0.0]}}
             if p["kind"] == "mesh":
                 path = os.path.join(tmpdir, f"part{i}.ply")
                 if not os.path.exists(path):
@@ -251,10 +257,18 @@ def render(mi, d):
     return img
 
 
-def shading(img, alb):
+def coverage(mi, desc, tmp, size, s0):
+    """Fraction of each pixel covered by geometry (the rest sees the sky)."""
+    cv = render(mi, build(mi, desc, tmp, None, True, "all", spp=32, size=size, aov=False, seed=s0 + 5))
+    return np.clip(1.0 - cv[..., :3] @ LUM, 0, 1)
+
+
+def shading(img, alb, cover):
+    """Luminance of image / luminance of albedo where the pixel is all geometry
+    (where the sky shows, the image has light the albedo has no part in)."""
     num = img[..., :3] @ LUM
     den = alb @ LUM
-    valid = den > 1e-3
+    valid = (den > 1e-3) & (cover > 0.999)
     s = np.where(valid, num / np.maximum(den, 1e-3), 0.0)
     return s.astype(np.float32), valid
 
@@ -280,12 +294,47 @@ def light_meta(light, R, e):
     }
 
 
+def upgrade(mi, final, scene_id, size):
+    """Scenes rendered before the geometry-coverage pass: add it, fix validity."""
+    meta = json.load(open(os.path.join(final, "meta.json")))
+    if meta.get("coverage"):
+        return "skip"
+    tmp = final + f".up{os.getpid()}"
+    os.makedirs(tmp, exist_ok=True)
+    try:
+        desc = describe(scene_id)
+        cover = coverage(mi, desc, tmp, size, scene_id * 8)
+        z = dict(np.load(os.path.join(final, "truth.npz")))
+        ok = cover > 0.999
+        z["valid_a"] = z["valid_a"] & ok
+        z["valid_b"] = z["valid_b"] & ok
+        z["S_a"] = np.where(z["valid_a"], z["S_a"], 0).astype(np.float32)
+        z["S_b"] = np.where(z["valid_b"], z["S_b"], 0).astype(np.float32)
+        z["cover"] = cover.astype(np.float32)
+        np.savez_compressed(os.path.join(tmp, "truth.npz"), **z)
+        os.replace(os.path.join(tmp, "truth.npz"), os.path.join(final, "truth.npz"))
+        meta["coverage"] = True
+        with open(os.path.join(tmp, "meta.json"), "w") as fh:
+            json.dump(meta, fh, indent=1)
+        os.replace(os.path.join(tmp, "meta.json"), os.path.join(final, "meta.json"))
+        return "upgraded (coverage)"
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def render_scene(mi, scene_id, out, spp, size):
     final = os.path.join(out, f"s{scene_id:05d}")
     if os.path.exists(os.path.join(final, "meta.json")):
-        return "skip"
+        return upgrade(mi, final, scene_id, size)
     os.makedirs(out, exist_ok=True)
     lock = final + ".lock"
+    try:  # a lock whose process is gone (killed worker) is stale
+        pid = int(open(lock).read() or 0)
+        os.kill(pid, 0)
+    except (FileNotFoundError, ValueError):
+        pass
+    except ProcessLookupError:
+        os.remove(lock)
     try:
         fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
         os.write(fd, str(os.getpid()).encode())
@@ -302,12 +351,13 @@ def render_scene(mi, scene_id, out, spp, size):
         ca = render(mi, build(mi, desc, tmp, desc["la"], True, spp=spp, size=size, seed=s0 + 1))
         cb = render(mi, build(mi, desc, tmp, desc["lb"], True, spp=spp, size=size, seed=s0 + 2))
         bg = render(mi, build(mi, desc, tmp, desc["la"], False, spp=spp, size=size, aov=False, seed=s0 + 3))
-        mk = render(mi, build(mi, desc, tmp, None, True, True, spp=32, size=size, aov=False, seed=s0 + 4))
+        mk = render(mi, build(mi, desc, tmp, None, True, "object", spp=32, size=size, aov=False, seed=s0 + 4))
         mask = np.clip(1.0 - mk[..., :3] @ LUM, 0, 1)
+        cover = coverage(mi, desc, tmp, size, s0)
         # ch: 0-2 rgb, 3-5 albedo, 6-8 normal, 9 depth
         A = ca[..., 3:6]
-        Sa, va = shading(ca[..., :3], A)
-        Sb, vb = shading(cb[..., :3], cb[..., 3:6])
+        Sa, va = shading(ca[..., :3], A, cover)
+        Sb, vb = shading(cb[..., :3], cb[..., 3:6], cover)
         lum = ca[..., :3] @ LUM
         e = 0.8 / max(np.percentile(lum, 97), 1e-4)
         _, _, R = cam_frame(desc)
@@ -321,14 +371,14 @@ def render_scene(mi, scene_id, out, spp, size):
             os.path.join(tmp, "truth.npz"),
             S_a=(Sa * e).astype(np.float32), S_b=(Sb * e).astype(np.float32), valid_a=va, valid_b=vb,
             A_a=A.astype(np.float32), A_b=cb[..., 3:6].astype(np.float32), N=N.astype(np.float16),
-            D=ca[..., 9].astype(np.float32), mask=mask.astype(np.float32),
+            D=ca[..., 9].astype(np.float32), mask=mask.astype(np.float32), cover=cover.astype(np.float32),
         )
         meta = {
             "id": scene_id, "kind": desc["kind"], "exposure": float(e), "size": list(size), "spp": spp,
             "light_a": light_meta(desc["la"], R, e), "light_b": light_meta(desc["lb"], R, e),
             "has_back_wall": desc["has_back"], "side_wall": desc["side"],
             "textures": {"floor": desc["textures"]["floor"][1], "obj": [t[1] for t in desc["textures"]["obj"]]},
-            "mask_fraction": float(mask.mean()), "seconds": time.time() - t0, "variant": mi.variant(),
+            "mask_fraction": float(mask.mean()), "coverage": True, "seconds": time.time() - t0, "variant": mi.variant(),
         }
         with open(os.path.join(tmp, "meta.json"), "w") as fh:
             json.dump(meta, fh, indent=1)

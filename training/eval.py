@@ -1,0 +1,103 @@
+#!/usr/bin/env python3
+"""Validation on the held-out scenes (training/data/samples/val, scene id % 10 == 9).
+
+Runs the exported ONNX model through ONNX Runtime exactly as shipped (inputs
+edge-padded to multiples of 32, output cropped back) and compares, inside the
+object mask (mask > 0.5 and target valid), against the true rendered shading
+in the decomposition's units:
+
+  shading MSE   mean (S - S_true)^2, pooled over all masked pixels of all samples
+  image PSNR    I = A * S with the app's albedo A, linear RGB, peak 1:
+                10 log10(1 / MSE); "pooled" uses the pooled MSE, "mean" averages
+                per-sample PSNRs
+
+for (a) the Lambertian input S~ (channel 4 of the input) and (b) the network;
+per sample variant too (a: estimated light, b: edited light, x: object from
+another light). Writes a JSON summary.
+
+Usage: eval.py [--model assets/models/reshade.onnx] [--json training/eval_results.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def decode(inv):
+    return 1.0 / np.clip(inv, 1e-3, 1.0) - 1.0
+
+
+def run(sess, x):
+    _, h, w = x.shape
+    H, W = -(-h // 32) * 32, -(-w // 32) * 32
+    xp = np.pad(x, ((0, 0), (0, H - h), (0, W - w)), mode="edge")[None]
+    return sess.run(None, {sess.get_inputs()[0].name: xp.astype(np.float32)})[0][0, :, :h, :w]
+
+
+def psnr(mse):
+    return float(10 * np.log10(1.0 / max(mse, 1e-12)))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--model", default=os.path.join(os.path.dirname(HERE), "assets", "models", "reshade.onnx"))
+    ap.add_argument("--data", default=os.path.join(HERE, "data", "samples", "val"))
+    ap.add_argument("--json", default=os.path.join(HERE, "eval_results.json"))
+    ap.add_argument("--threads", type=int, default=2)
+    a = ap.parse_args()
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = a.threads
+    sess = ort.InferenceSession(a.model, so, providers=["CPUExecutionProvider"])
+    files = sorted(glob.glob(os.path.join(a.data, "*.npz")))
+    groups = {}
+    for f in files:
+        z = np.load(f)
+        x, t, alb, v = z["input"], z["target"], z["albedo"], z["valid"]
+        m = (x[0] > 0.5) & v[0]
+        if m.sum() < 20:
+            continue
+        st = decode(t[0])
+        sl = decode(x[4])
+        sn = decode(run(sess, x)[0])
+        for name in ("all", "variant_" + str(z["variant"])):
+            g = groups.setdefault(name, {"n": 0, "px": 0, "se_l": 0.0, "se_n": 0.0, "ie_l": 0.0, "ie_n": 0.0,
+                                         "psnr_l": [], "psnr_n": [], "scenes": set()})
+            g["n"] += 1
+            g["scenes"].add(int(z["scene"]))
+            g["px"] += int(m.sum())
+            g["se_l"] += float(((sl - st)[m] ** 2).sum())
+            g["se_n"] += float(((sn - st)[m] ** 2).sum())
+            il = ((alb * (sl - st)[None])[:, m] ** 2)
+            inn = ((alb * (sn - st)[None])[:, m] ** 2)
+            g["ie_l"] += float(il.sum())
+            g["ie_n"] += float(inn.sum())
+            g["psnr_l"].append(psnr(il.mean()))
+            g["psnr_n"].append(psnr(inn.mean()))
+    out = {"model": os.path.relpath(a.model, os.path.dirname(HERE)), "data": os.path.relpath(a.data, HERE)}
+    for name, g in sorted(groups.items()):
+        mse_l, mse_n = g["se_l"] / g["px"], g["se_n"] / g["px"]
+        out[name] = {
+            "samples": g["n"], "scenes": len(g["scenes"]), "masked_pixels": g["px"],
+            "shading_mse_lambertian": mse_l, "shading_mse_network": mse_n, "ratio_network_over_lambertian": mse_n / mse_l,
+            "image_psnr_pooled_lambertian": psnr(g["ie_l"] / (3 * g["px"])),
+            "image_psnr_pooled_network": psnr(g["ie_n"] / (3 * g["px"])),
+            "image_psnr_mean_lambertian": float(np.mean(g["psnr_l"])),
+            "image_psnr_mean_network": float(np.mean(g["psnr_n"])),
+        }
+    print(json.dumps(out, indent=1))
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(out, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,66 @@
+"""The re-shading network: a compact U-Net that refines the Lambertian shading.
+
+Input [N,9,H,W] (the app's `reshade_input.npy` layout, src/reshade.rs); output
+[N,1,H,W] inverse shading 1/(1+S) in (0,1). H, W multiples of 32 (five 2x
+downsamplings: 1/2 ... 1/32). The net predicts a residual in logit space on top
+of the input inverse Lambertian shading (channel 4): its last layer starts at
+zero, so an untrained net returns the Lambertian shading exactly, and training
+only has to learn the corrections (cast/attached shadows, occlusion,
+interreflection, light-model errors).
+
+Cost is kept off full resolution (the only full-resolution layers are the
+head, which sees the upsampled features and the raw 9 input channels), so a
+256x256 forward is about 1.2 GFLOP.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+LEVELS = 5  # 2^5 = 32: inputs must be multiples of 32
+
+
+def conv(ci, co, stride=1):
+    return nn.Sequential(nn.Conv2d(ci, co, 3, stride=stride, padding=1), nn.ReLU(inplace=True))
+
+
+class ReshadeNet(nn.Module):
+    def __init__(self, widths=(16, 32, 48, 96, 128), dec=(96, 48, 32, 16), head=8):
+        super().__init__()
+        w = list(widths)
+        # level 0 = 1/2 resolution ... level 4 = 1/32
+        self.enc = nn.ModuleList([nn.Sequential(conv(9, w[0], 2), conv(w[0], w[0]))])
+        for i in range(1, LEVELS):
+            self.enc.append(nn.Sequential(conv(w[i - 1], w[i], 2), conv(w[i], w[i])))
+        self.mid = conv(w[-1], w[-1])
+        self.dec = nn.ModuleList()
+        prev = w[-1]
+        for i in range(LEVELS - 1):
+            skip = w[LEVELS - 2 - i]
+            self.dec.append(conv(prev + skip, dec[i]))
+            prev = dec[i]
+        self.head = nn.Sequential(conv(prev + 9, head), nn.Conv2d(head, 1, 1))
+        nn.init.zeros_(self.head[-1].weight)
+        nn.init.zeros_(self.head[-1].bias)
+
+    def forward(self, x):
+        inv = x[:, 4:5].clamp(1e-3, 1 - 1e-3)
+        logit = torch.log(inv) - torch.log(1 - inv)
+        skips = []
+        h = x
+        for e in self.enc:
+            h = e(h)
+            skips.append(h)
+        h = self.mid(skips.pop())
+        for d in self.dec:
+            h = F.interpolate(h, scale_factor=2.0, mode="nearest")
+            h = d(torch.cat([h, skips.pop()], 1))
+        h = F.interpolate(h, scale_factor=2.0, mode="nearest")
+        r = self.head(torch.cat([h, x], 1))
+        return torch.sigmoid(logit + r)
+
+
+def param_count(m):
+    return sum(p.numel() for p in m.parameters())

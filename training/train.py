@@ -1,0 +1,243 @@
+#!/usr/bin/env python3
+"""Trains the re-shading network (model.py) on training/data/samples/train.
+
+Losses (paper §4.2, unit weights): L = L_s + L_i + L_sg + L_ig with
+  L_s  = MSE(S^, S)                shading, linear, decomposition units
+  L_i  = MSE(A S^, A S)            reconstructed image (the app's albedo A)
+  L_sg = sum_m MSE(grad S^_m, grad S_m)     m = 4 scales (2x average pooling)
+  L_ig = sum_m MSE(grad I^_m, grad I_m)
+Every MSE is taken over the loss region only: the object mask (> 0.01)
+dilated by 4 px (the app only uses the result inside the mask; the small ring
+gives the net the contact with its surroundings), times the target's valid
+pixels. S^ = 1/x - 1 with the net's inverse shading x clamped to >= 0.02.
+
+Augmentation: random 160x160 windows (edge-replicated padding where the crop is
+smaller) that keep the mask's centre inside, horizontal flips (normals' x
+channel flipped with the image: nx -> -nx, i.e. channel 5 -> 1 - channel 5).
+
+Checkpoints: training/checkpoints/last.pt every few minutes (model, optimiser,
+step, data seen) and best.pt (lowest ratio of validation shading MSE, net / Lambertian); a new run resumes
+from last.pt. New samples written by prepare.py meanwhile are picked up every
+200 steps.
+
+Usage: train.py [--minutes 50] [--batch 8] [--lr 1e-3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from model import ReshadeNet, param_count  # noqa: E402
+
+CROP = 160
+
+
+def load_sample(path):
+    z = np.load(path)
+    x = z["input"].astype(np.float16)
+    t = z["target"].astype(np.float16)
+    a = z["albedo"].astype(np.float16)
+    v = z["valid"].astype(bool)
+    return x, t, a, v
+
+
+class Data:
+    def __init__(self, folder):
+        self.folder = folder
+        self.items = {}
+        self.refresh()
+
+    def refresh(self):
+        for p in sorted(glob.glob(os.path.join(self.folder, "*.npz"))):
+            if p not in self.items:
+                try:
+                    self.items[p] = load_sample(p)
+                except Exception as ex:  # partially written file: next time
+                    print(f"skip {p}: {ex}", flush=True)
+        self.keys = sorted(self.items)
+        return len(self.keys)
+
+    def batch(self, rng, n, crop=CROP):
+        xs, ts, als, ms = [], [], [], []
+        for _ in range(n):
+            x, t, a, v = self.items[self.keys[rng.integers(len(self.keys))]]
+            x, t, a, v = window(rng, x, t, a, v, crop)
+            if rng.random() < 0.5:
+                x, t, a, v = x[:, :, ::-1], t[:, :, ::-1], a[:, :, ::-1], v[:, :, ::-1]
+                x = x.copy()
+                x[5] = 1.0 - x[5]
+            xs.append(np.ascontiguousarray(x, dtype=np.float32))
+            ts.append(np.ascontiguousarray(t, dtype=np.float32))
+            als.append(np.ascontiguousarray(a, dtype=np.float32))
+            ms.append(np.ascontiguousarray(v))
+        return (torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(ts)), torch.from_numpy(np.stack(als)),
+                torch.from_numpy(np.stack(ms)))
+
+
+def window(rng, x, t, a, v, crop):
+    """A crop x crop window containing the mask's centre; edge-pads small crops."""
+    _, h, w = x.shape
+    ph, pw = max(0, crop - h), max(0, crop - w)
+    if ph or pw:
+        top, left = rng.integers(ph + 1), rng.integers(pw + 1)
+        pad = ((0, 0), (top, ph - top), (left, pw - left))
+        x, t, a = (np.pad(q, pad, mode="edge") for q in (x, t, a))
+        v = np.pad(v, pad, mode="constant")
+        h, w = h + ph, w + pw
+    ys, xs = np.nonzero(x[0] > 0.5)
+    cy, cx = (int(ys.mean()), int(xs.mean())) if len(ys) else (h // 2, w // 2)
+    y0 = rng.integers(max(0, cy - crop + 1), min(h - crop, cy) + 1) if h > crop else 0
+    x0 = rng.integers(max(0, cx - crop + 1), min(w - crop, cx) + 1) if w > crop else 0
+    sl = (slice(None), slice(y0, y0 + crop), slice(x0, x0 + crop))
+    return x[sl], t[sl], a[sl], v[sl]
+
+
+def loss_region(x, valid, dilate=4):
+    m = (x[:, 0:1] > 0.01).float()
+    m = F.max_pool2d(m, 2 * dilate + 1, stride=1, padding=dilate)
+    return m * valid.float()
+
+
+def wmse(a, b, w):
+    return ((a - b) ** 2 * w).sum() / (w.sum() * a.shape[1] + 1e-6)
+
+
+def grad_loss(p, t, w, scales=4):
+    total = 0.0
+    for m in range(scales):
+        if m:
+            p, t = F.avg_pool2d(p, 2), F.avg_pool2d(t, 2)
+            w = (F.avg_pool2d(w, 2) > 0.999).float()
+        dxp, dxt = p[..., :, 1:] - p[..., :, :-1], t[..., :, 1:] - t[..., :, :-1]
+        dyp, dyt = p[..., 1:, :] - p[..., :-1, :], t[..., 1:, :] - t[..., :-1, :]
+        wx = w[..., :, 1:] * w[..., :, :-1]
+        wy = w[..., 1:, :] * w[..., :-1, :]
+        total = total + wmse(dxp, dxt, wx) + wmse(dyp, dyt, wy)
+    return total
+
+
+def decode(inv):
+    return 1.0 / inv.clamp(min=0.02) - 1.0
+
+
+def losses(net, x, t, a, v):
+    w = loss_region(x, v)
+    p = net(x)
+    sp, st = decode(p), decode(t)
+    ip, it = a * sp, a * st
+    ls = wmse(sp, st, w)
+    li = wmse(ip, it, w)
+    lsg = grad_loss(sp, st, w)
+    lig = grad_loss(ip, it, w)
+    return ls + li + lsg + lig, {"s": ls.item(), "i": li.item(), "sg": lsg.item(), "ig": lig.item()}
+
+
+@torch.no_grad()
+def validate(net, val, max_items=200):
+    """Shading MSE inside the mask (mask > 0.5, valid) on whole val crops,
+    edge-padded to multiples of 32 like the app, for the net and the Lambertian input."""
+    net.eval()
+    se_n = se_l = cnt = 0.0
+    for k in val.keys[:max_items]:
+        x, t, a, v = (torch.from_numpy(q.astype(np.float32))[None] for q in val.items[k])
+        _, _, h, w = x.shape
+        H, W = -(-h // 32) * 32, -(-w // 32) * 32
+        xp = F.pad(x, (0, W - w, 0, H - h), mode="replicate")
+        p = net(xp)[..., :h, :w]
+        m = ((x[:, 0:1] > 0.5) & (v > 0.5)).float()
+        st = decode(t)
+        se_n += (((decode(p) - st) ** 2) * m).sum().item()
+        se_l += (((decode(x[:, 4:5]) - st) ** 2) * m).sum().item()
+        cnt += m.sum().item()
+    net.train()
+    return se_n / max(cnt, 1), se_l / max(cnt, 1)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", default=os.path.join(HERE, "data", "samples"))
+    ap.add_argument("--ckpt", default=os.path.join(HERE, "checkpoints"))
+    ap.add_argument("--minutes", type=float, default=50)
+    ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--val-every", type=int, default=200)
+    ap.add_argument("--max-steps", type=int, default=10 ** 9)
+    a = ap.parse_args()
+    torch.set_num_threads(a.threads)
+    os.makedirs(a.ckpt, exist_ok=True)
+    train, val = Data(os.path.join(a.data, "train")), Data(os.path.join(a.data, "val"))
+    print(f"train samples {len(train.keys)}, val samples {len(val.keys)}", flush=True)
+    net = ReshadeNet()
+    opt = torch.optim.Adam(net.parameters(), lr=a.lr)
+    step, seconds, best = 0, 0.0, float("inf")
+    last = os.path.join(a.ckpt, "last.pt")
+    if os.path.exists(last):
+        st = torch.load(last, map_location="cpu", weights_only=False)
+        net.load_state_dict(st["model"])
+        opt.load_state_dict(st["opt"])
+        step, seconds, best = st["step"], st["seconds"], st.get("best", best)
+        print(f"resumed at step {step} ({seconds / 60:.1f} min trained), best val {best:.5f}", flush=True)
+    for g in opt.param_groups:
+        g["lr"] = a.lr
+    print(f"params {param_count(net)}", flush=True)
+    rng = np.random.default_rng(step + 12345)
+    t_start = time.time()
+    t_ckpt = time.time()
+    hist = []
+
+    def save(path, extra=None):
+        st = {"model": net.state_dict(), "opt": opt.state_dict(), "step": step,
+              "seconds": seconds + time.time() - t_start, "best": best, "arch": {},
+              "train_samples": len(train.keys), "val_samples": len(val.keys)}
+        if extra:
+            st.update(extra)
+        torch.save(st, path + ".tmp")
+        os.replace(path + ".tmp", path)
+
+    while time.time() - t_start < a.minutes * 60 and step < a.max_steps:
+        x, t, al, v = train.batch(rng, a.batch)
+        loss, parts = losses(net, x, t, al, v)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+        opt.step()
+        step += 1
+        hist.append(loss.item())
+        if step % 20 == 0:
+            print(f"step {step} loss {np.mean(hist[-20:]):.5f} " + " ".join(f"{k} {v:.4f}" for k, v in parts.items())
+                  + f" | {(time.time() - t_start) / 60:.1f} min", flush=True)
+        if step % a.val_every == 0:
+            if len(val.keys):
+                vn, vl = validate(net, val)
+                print(f"VAL step {step}: net shading MSE {vn:.5f}, lambertian {vl:.5f}, ratio {vn / vl:.3f}",
+                      flush=True)
+                with open(os.path.join(a.ckpt, "val_log.jsonl"), "a") as fh:
+                    fh.write(json.dumps({"step": step, "net": vn, "lambertian": vl,
+                                         "train_samples": len(train.keys)}) + "\n")
+                if vn / vl < best:  # ratio: the val set grows while prepare runs
+                    best = vn / vl
+                    save(os.path.join(a.ckpt, "best.pt"), {"val_net": vn, "val_lambertian": vl})
+            train.refresh()
+            val.refresh()
+            print(f"data: train {len(train.keys)}, val {len(val.keys)}", flush=True)
+        if time.time() - t_ckpt > 180:
+            save(last)
+            t_ckpt = time.time()
+    save(last)
+    print(f"stopped at step {step}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
