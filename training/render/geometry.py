@@ -120,7 +120,11 @@ def blob(rng):
     v = d * r[:, None] * stretch
     v[:, 1] -= v[:, 1].min()
     v /= v[:, 1].max()
-    return {"kind": "mesh", "v": v, "n": _normals(v, f), "uv": uv, "f": f, "two_sided": False}
+    n = _normals(v, f)
+    if np.mean(np.sum(n * (v - v.mean(0)), 1)) < 0:  # wind the faces outward (one-sided BSDF)
+        f = f[:, ::-1].copy()
+        n = _normals(v, f)
+    return {"kind": "mesh", "v": v, "n": n, "uv": uv, "f": f, "two_sided": False}
 
 
 def torus(rng):
