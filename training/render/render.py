@@ -248,6 +248,8 @@ def build(mi, desc, tmpdir, light, with_object, matte=None, spp=64, size=(256, 1
                 b = {"type": "twosided", "bsdf": b} if p.get("two_sided") else b
                 sc[f"obj{i}"] = {"type": "ply", "filename": path, "bsdf": b, "face_normals": False}
             else:
+                if p["kind"] == "cylinder":  # open tube: its inside is visible
+                    b = {"type": "twosided", "bsdf": b}
                 sc[f"obj{i}"] = {"type": p["kind"], "to_world": mi.ScalarTransform4f(M @ p["to_world"]), "bsdf": b}
     return sc
 
