@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Reproduces the shipped re-shading model: setup -> render -> prepare -> train -> export -> eval.
+#
+#   training/run.sh            all steps in order (each one resumable: rerun to continue)
+#   training/run.sh STEP ...   only these steps (setup render prepare train export eval)
+#
+# Environment: SCENES (default 400: scene ids 0..SCENES-1), SPP (64), MINUTES (training
+# minutes for this call, default 50), RELIGHT_BIN (default target/release/relight, then
+# target/debug/relight), PYTHON (python3 for the venv). Heavy steps run under nice -n 19.
+# Data and checkpoints go to training/data/ and training/checkpoints/ (git-ignored).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV=training/.venv
+PY=$VENV/bin/python
+SCENES=${SCENES:-400}
+SPP=${SPP:-64}
+MINUTES=${MINUTES:-50}
+
+setup() {
+  [ -x "$PY" ] || "${PYTHON:-python3}" -m venv "$VENV"
+  if ! "$PY" -c "import torch, mitsuba, onnx, onnxruntime, numpy" 2>/dev/null; then
+    "$PY" -m pip install -q --upgrade pip
+    # CPU wheels when that index is reachable; else PyPI's (CUDA-enabled, runs on CPU).
+    "$PY" -m pip install torch --index-url https://download.pytorch.org/whl/cpu 2>/dev/null \
+      || "$PY" -m pip install torch
+    "$PY" -m pip install mitsuba onnx onnxruntime numpy
+  fi
+  # Mitsuba's llvm_ad_rgb variant (~4x faster than scalar_rgb) needs LLVM 19;
+  # render.py probes it and falls back to scalar_rgb.
+  if command -v apt-get >/dev/null && ! ldconfig -p | grep -q libLLVM.so.19 && [ "$(id -u)" = 0 ]; then
+    apt-get install -y -q libllvm19 || true
+  fi
+}
+
+render()  { nice -n 19 "$PY" training/render/render.py --start 0 --count "$SCENES" --spp "$SPP"; }
+prepare() { nice -n 19 "$PY" training/prepare.py; }
+train()   { nice -n 19 "$PY" training/train.py --minutes "$MINUTES"; }
+export_() { nice -n 19 "$PY" training/export.py --json training/export_results.json; }
+eval_()   { nice -n 19 "$PY" training/eval.py --json training/eval_results.json; }
+
+steps=("$@")
+[ ${#steps[@]} -gt 0 ] || steps=(setup render prepare train export eval)
+for s in "${steps[@]}"; do
+  echo "== $s" >&2
+  case $s in
+    setup) setup ;; render) render ;; prepare) prepare ;; train) train ;;
+    export) export_ ;; eval) eval_ ;;
+    *) echo "unknown step $s" >&2; exit 2 ;;
+  esac
+done
