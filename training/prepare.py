@@ -88,11 +88,11 @@ def mi():
 
 
 def read_png(path):
-    """8-bit PNG as float [0,1], no transfer function applied."""
-    m = mi()
-    b = m.Bitmap(path)
-    pf = m.Bitmap.PixelFormat.Y if b.channel_count() == 1 else m.Bitmap.PixelFormat.RGB
-    return np.array(b.convert(pf, m.Struct.Type.Float32, False), dtype=np.float32)
+    """8/16-bit PNG as float [0,1], stored values as they are (Mitsuba flags
+    8-bit PNGs as sRGB and would linearise them on conversion)."""
+    raw = np.array(mi().Bitmap(path))
+    scale = 65535.0 if raw.dtype == np.uint16 else 255.0
+    return raw.astype(np.float32) / scale
 
 
 def write_png_srgb(path, lin):
