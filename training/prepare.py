@@ -12,7 +12,9 @@ For every rendered scene (training/render/render.py) up to three samples:
      estimated from bg                          -> target: true shading under A
 
 Inputs come from `relight harmonize --layers` (its `reshade_input.npy` is exactly
-what the app feeds the network), so training and inference cannot drift.
+what the app feeds the network), so training and inference cannot drift. With
+a `relight` build older than that layer, the same nine channels are rebuilt
+from the layer files (encode_from_layers; recorded as input_source).
 
 Units. The app's decomposition fixes its own albedo/shading scale. We take
 k = mean(S_est) / mean(S_true) over the crop's valid pixels outside the object
@@ -135,6 +137,36 @@ def harmonize(binary, bg, comp, mask, layers, light=None, timeout=600):
         raise RuntimeError(f"relight failed ({r.returncode}): {r.stderr.strip()[:300]}")
 
 
+def encode_from_layers(layers):
+    """src/reshade.rs::encode_input rebuilt from the layer files, for `relight`
+    builds older than the reshade_input.npy layer: the float EXRs (albedo,
+    Lambertian) are exact, mask/normals/depth are 16-bit PNGs (<= 1/65535 off)."""
+    def png(n):
+        p = read_png(os.path.join(layers, n))
+        return p[..., 0] if p.ndim == 3 and n != "normals.png" else p
+
+    m = png("mask.png")
+    alb = read_exr(os.path.join(layers, "albedo.exr"))[..., :3]
+    lam = read_exr(os.path.join(layers, "lambertian.exr"))[..., 0]
+    nrm = png("normals.png")[..., :3]
+    dep = png("depth.png")
+    x = np.concatenate([
+        np.clip(m, 0, 1)[None],
+        np.maximum(alb * lam[..., None], 0).transpose(2, 0, 1),
+        (1 / (1 + np.maximum(lam, 0)))[None],
+        nrm.transpose(2, 0, 1),
+        np.clip(dep, 0, 1)[None],
+    ])
+    return x.astype(np.float32)
+
+
+def reshade_input(layers):
+    p = os.path.join(layers, "reshade_input.npy")
+    if os.path.exists(p):
+        return np.load(p)[0].astype(np.float32), "reshade_input.npy"
+    return encode_from_layers(layers), "layers-fallback"
+
+
 def scale_k(s_est, s_true, valid, mask):
     """k = mean(S_est) / mean(S_true) over the crop's valid pixels outside the
     object: the same convention the app uses to put its estimated light into the
@@ -196,7 +228,7 @@ def make_sample(binary, scene_dir, variant, out_path, tmp_root):
             assert info2["crop"] == crop and info2["working_size"] == size
             target_s, target_valid = truth["S_b"], truth["valid_b"]
             light_used = json.load(open(os.path.join(layers, "light.json")))
-        x = np.load(os.path.join(layers, "reshade_input.npy"))[0].astype(np.float32)  # [9,H,W]
+        x, source = reshade_input(layers)  # [9,H,W]
         alb = read_exr(os.path.join(layers, "albedo.exr"))[..., :3].transpose(2, 0, 1)
         ts = k * crop_resample(target_s, crop, size)
         tv = (crop_resample(target_valid.astype(np.float32), crop, size) > 0.999) & np.isfinite(ts)
@@ -208,7 +240,7 @@ def make_sample(binary, scene_dir, variant, out_path, tmp_root):
         np.savez_compressed(
             out_path + ".tmp.npz", input=x, target=tgt, albedo=alb.astype(np.float32), valid=tv[None],
             k=np.float32(k), scene=np.int32(sid), variant=variant,
-            meta=json.dumps({"crop": crop, "working_size": size, "light_used": light_used,
+            meta=json.dumps({"input_source": source, "crop": crop, "working_size": size, "light_used": light_used,
                              "true_light_decomp_units": true_light, "kind": meta["kind"]}),
         )
         os.replace(out_path + ".tmp.npz", out_path)
