@@ -171,6 +171,7 @@ def main():
     ap.add_argument("--minutes", type=float, default=50)
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--drop-at", type=float, default=0.8, help="fraction of --minutes after which lr *= 0.3")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--val-every", type=int, default=200)
     ap.add_argument("--max-steps", type=int, default=10 ** 9)
@@ -206,7 +207,13 @@ def main():
         torch.save(st, path + ".tmp")
         os.replace(path + ".tmp", path)
 
+    dropped = False
     while time.time() - t_start < a.minutes * 60 and step < a.max_steps:
+        if not dropped and time.time() - t_start > a.drop_at * a.minutes * 60:
+            for g in opt.param_groups:
+                g["lr"] = a.lr * 0.3
+            dropped = True
+            print(f"lr -> {a.lr * 0.3:g}", flush=True)
         x, t, al, v = train.batch(rng, a.batch)
         loss, parts = losses(net, x, t, al, v)
         opt.zero_grad()
