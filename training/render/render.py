@@ -352,7 +352,9 @@ def render_scene(mi, scene_id, out, spp, size):
         s0 = scene_id * 8
         ca = render(mi, build(mi, desc, tmp, desc["la"], True, spp=spp, size=size, seed=s0 + 1))
         cb = render(mi, build(mi, desc, tmp, desc["lb"], True, spp=spp, size=size, seed=s0 + 2))
-        bg = render(mi, build(mi, desc, tmp, desc["la"], False, spp=spp, size=size, aov=False, seed=s0 + 3))
+        # The background only feeds the app's light fit: fewer samples do.
+        bg = render(mi, build(mi, desc, tmp, desc["la"], False, spp=max(16, spp // 3), size=size, aov=False,
+                              seed=s0 + 3))
         mk = render(mi, build(mi, desc, tmp, None, True, "object", spp=32, size=size, aov=False, seed=s0 + 4))
         mask = np.clip(1.0 - mk[..., :3] @ LUM, 0, 1)
         cover = coverage(mi, desc, tmp, size, s0)
