@@ -11,14 +11,14 @@ dilated by 4 px (the app only uses the result inside the mask; the small ring
 gives the net the contact with its surroundings), times the target's valid
 pixels. S^ = 1/x - 1 with the net's inverse shading x clamped to >= 0.02.
 
-Augmentation: random 160x160 windows (edge-replicated padding where the crop is
+Augmentation: random 128x128 windows (--crop) (edge-replicated padding where the crop is
 smaller) that keep the mask's centre inside, horizontal flips (normals' x
 channel flipped with the image: nx -> -nx, i.e. channel 5 -> 1 - channel 5).
 
 Checkpoints: training/checkpoints/last.pt every few minutes (model, optimiser,
 step, data seen) and best.pt (lowest ratio of validation shading MSE, net / Lambertian); a new run resumes
 from last.pt. New samples written by prepare.py meanwhile are picked up every
-200 steps.
+--val-every (100) steps.
 
 Usage: train.py [--minutes 50] [--batch 8] [--lr 1e-3]
 """
@@ -170,10 +170,11 @@ def main():
     ap.add_argument("--ckpt", default=os.path.join(HERE, "checkpoints"))
     ap.add_argument("--minutes", type=float, default=50)
     ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--crop", type=int, default=128, help="training window (multiple of 32)")
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--drop-at", type=float, default=0.8, help="fraction of --minutes after which lr *= 0.3")
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--val-every", type=int, default=200)
+    ap.add_argument("--val-every", type=int, default=100)
     ap.add_argument("--max-steps", type=int, default=10 ** 9)
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
@@ -214,7 +215,7 @@ def main():
                 g["lr"] = a.lr * 0.3
             dropped = True
             print(f"lr -> {a.lr * 0.3:g}", flush=True)
-        x, t, al, v = train.batch(rng, a.batch)
+        x, t, al, v = train.batch(rng, a.batch, a.crop)
         loss, parts = losses(net, x, t, al, v)
         opt.zero_grad()
         loss.backward()
