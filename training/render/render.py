@@ -150,6 +150,8 @@ def describe(scene_id):
     has_back = not (np.array(la["dir_world"])[2] < 0.15 or np.array(lb["dir_world"])[2] < 0.15)
     has_back = has_back and rng.random() < 0.8
     side = rng.choice([0, -1, 1], p=[0.6, 0.2, 0.2]) if has_back else 0
+    if any(side * l["dir_world"][0] > 0 for l in (la, lb)):
+        side = 0  # a side wall on the light's side would shadow the whole scene
     cam_el = np.radians(rng.uniform(8, 35))
     cam_az = rng.uniform(-0.5, 0.5)
     cam_dist = rng.uniform(2.6, 4.0)
