@@ -9,7 +9,8 @@ Losses (paper §4.2, unit weights): L = L_s + L_i + L_sg + L_ig with
 Every MSE is taken over the loss region only: the object mask (> 0.01)
 dilated by 4 px (the app only uses the result inside the mask; the small ring
 gives the net the contact with its surroundings), times the target's valid
-pixels. S^ = 1/x - 1 with the net's inverse shading x clamped to >= 0.02.
+pixels. S^ = 1/x - 1 (x the net's inverse shading), S^ and S capped at 10 in
+the losses.
 
 Augmentation: random 128x128 windows (--crop) (edge-replicated padding where the crop is
 smaller) that keep the mask's centre inside, horizontal flips (normals' x
@@ -127,8 +128,10 @@ def grad_loss(p, t, w, scales=4):
     return total
 
 
-def decode(inv):
-    return 1.0 / inv.clamp(min=0.02) - 1.0
+def decode(inv, cap=10.0):
+    """S = 1/x - 1, capped at `cap` (x >= 1/(1+cap)): a few rendered scenes reach
+    S ~ 50 and would otherwise dominate every batch's squared errors."""
+    return 1.0 / inv.clamp(min=1.0 / (1.0 + cap)) - 1.0
 
 
 def losses(net, x, t, a, v):
@@ -156,9 +159,9 @@ def validate(net, val, max_items=200):
         xp = F.pad(x, (0, W - w, 0, H - h), mode="replicate")
         p = net(xp)[..., :h, :w]
         m = ((x[:, 0:1] > 0.5) & (v > 0.5)).float()
-        st = decode(t)
-        se_n += (((decode(p) - st) ** 2) * m).sum().item()
-        se_l += (((decode(x[:, 4:5]) - st) ** 2) * m).sum().item()
+        st = decode(t, 1e3)
+        se_n += (((decode(p, 1e3) - st) ** 2) * m).sum().item()
+        se_l += (((decode(x[:, 4:5], 1e3) - st) ** 2) * m).sum().item()
         cnt += m.sum().item()
     net.train()
     return se_n / max(cnt, 1), se_l / max(cnt, 1)
