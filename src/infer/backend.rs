@@ -21,8 +21,11 @@
 //! 5. the system library search path (`libonnxruntime.so`, then
 //!    `libonnxruntime.so.1`; on macOS/Windows the platform's name).
 //!
-//! The first candidate that loads and is new enough (ONNX Runtime >= 1.24,
-//! the `api-24` feature) wins; the others are not tried.
+//! Bare names are resolved against `LD_LIBRARY_PATH` and the usual library
+//! folders. The first candidate that exists (and, when its file name
+//! carries a version, is ONNX Runtime >= 1.24, the `api-24` feature) is
+//! loaded; if that fails, tract runs (`ort` can attempt only one load per
+//! process).
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -164,7 +167,25 @@ pub fn backend_label() -> String {
 fn start(choice: BackendChoice, library: Option<&Path>) -> std::result::Result<Active, String> {
     let mut notes = Vec::new();
     if choice != BackendChoice::Tract {
-        for path in onnxruntime_candidates(library) {
+        // `ort::init_from` may be called at most once per process: after a
+        // failed load, ort 2.0.0-rc.14 marks its library slot initialised
+        // with no library in it, and a second call would use that. So the
+        // candidates are screened here (existing file, version >= 1.24 when
+        // the name carries one) and only the first survivor is loaded.
+        let candidate = onnxruntime_candidates(library)
+            .into_iter()
+            .filter_map(|p| resolve(&p))
+            .find(|p| match version_from_name(p) {
+                Some((1, minor)) if minor < MIN_MINOR => {
+                    notes.push(format!(
+                        "{} is older than ONNX Runtime 1.{MIN_MINOR}",
+                        p.display()
+                    ));
+                    false
+                }
+                _ => true,
+            });
+        if let Some(path) = candidate {
             match ort::init_from(&path) {
                 Ok(builder) => {
                     // The library is now bound to `ort`: no fallback to tract after this point.
@@ -195,7 +216,12 @@ fn start(choice: BackendChoice, library: Option<&Path>) -> std::result::Result<A
         }
         if choice == BackendChoice::OnnxRuntime {
             let tried = if notes.is_empty() {
-                "no candidate library found".to_string()
+                format!(
+                    "no library found (tried {})",
+                    onnxruntime_candidates(library)
+                        .first()
+                        .map_or("nothing".into(), |p| p.display().to_string())
+                )
             } else {
                 notes.join("; ")
             };
@@ -260,6 +286,61 @@ fn onnxruntime_version(path: &Path) -> String {
     } else {
         digits.join(".")
     }
+}
+
+/// The oldest ONNX Runtime minor version the `api-24` build accepts (1.24).
+const MIN_MINOR: u32 = 24;
+
+/// `(major, minor)` from a versioned library name (`libonnxruntime.so.1.32.0`,
+/// `libonnxruntime.1.32.0.dylib`), `None` when the name has none.
+fn version_from_name(path: &Path) -> Option<(u32, u32)> {
+    let name = path.file_name()?.to_string_lossy().into_owned();
+    let nums: Vec<u32> = name.split('.').filter_map(|p| p.parse().ok()).collect();
+    match nums.as_slice() {
+        [major, minor, ..] => Some((*major, *minor)),
+        _ => None,
+    }
+}
+
+/// Folders the system loader searches, for resolving bare library names:
+/// `LD_LIBRARY_PATH` / `DYLD_LIBRARY_PATH` / `PATH` (Windows), then the usual ones.
+fn system_library_dirs() -> Vec<PathBuf> {
+    let mut v = Vec::new();
+    for var in ["LD_LIBRARY_PATH", "DYLD_LIBRARY_PATH"] {
+        if let Some(p) = std::env::var_os(var) {
+            v.extend(std::env::split_paths(&p));
+        }
+    }
+    if cfg!(windows) {
+        if let Some(p) = std::env::var_os("PATH") {
+            v.extend(std::env::split_paths(&p));
+        }
+    }
+    for d in [
+        "/usr/local/lib",
+        "/usr/local/lib64",
+        "/usr/lib",
+        "/usr/lib64",
+        "/usr/lib/x86_64-linux-gnu",
+        "/usr/lib/aarch64-linux-gnu",
+        "/lib",
+        "/opt/homebrew/lib",
+    ] {
+        v.push(PathBuf::from(d));
+    }
+    v
+}
+
+/// An existing library file for `candidate`: itself when it is a path, or
+/// the first match in [`system_library_dirs`] for a bare name.
+fn resolve(candidate: &Path) -> Option<PathBuf> {
+    if candidate.components().count() > 1 || candidate.is_absolute() {
+        return candidate.is_file().then(|| candidate.to_owned());
+    }
+    system_library_dirs()
+        .into_iter()
+        .map(|d| d.join(candidate))
+        .find(|p| p.is_file())
 }
 
 /// The platform's file name of the ONNX Runtime library.
@@ -408,6 +489,16 @@ mod tests {
             "libonnxruntime_providers_shared.so"
         ));
         assert!(!is_onnxruntime_library("onnxruntime_pybind11_state.so"));
+    }
+
+    #[test]
+    fn versions_from_names() {
+        assert_eq!(
+            version_from_name(Path::new("/x/libonnxruntime.so.1.32.0")),
+            Some((1, 32))
+        );
+        assert_eq!(version_from_name(Path::new("libonnxruntime.so")), None);
+        assert_eq!(resolve(Path::new("/nonexistent/libonnxruntime.so")), None);
     }
 
     #[test]
