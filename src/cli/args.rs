@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 use glam::Vec3;
+use relight::infer::{BackendChoice, Slot};
 
 /// relight: place an object from one photo into another and relight it to match.
 ///
@@ -18,6 +19,18 @@ pub struct Cli {
     /// Print the stages used, the fitted light and timings to stderr.
     #[arg(long, short, global = true)]
     pub verbose: bool,
+    /// Inference backend for model slots: auto (ONNX Runtime when its library
+    /// is found, else the built-in tract), onnxruntime, or tract.
+    #[arg(long, global = true, value_name = "B", value_parser = parse_backend)]
+    pub backend: Option<BackendChoice>,
+    /// Model configuration file (TOML; default: the platform config folder's
+    /// relight/config.toml, e.g. ~/.config/relight/config.toml).
+    #[arg(long, global = true, value_name = "F")]
+    pub config: Option<PathBuf>,
+    /// Run an ONNX model in a slot: intrinsic, normals, depth, albedo or
+    /// reshade (PATH `builtin` or `none` selects the built-in). Repeatable.
+    #[arg(long = "model", global = true, value_name = "SLOT=PATH", value_parser = parse_model)]
+    pub models: Vec<(Slot, PathBuf)>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -28,6 +41,11 @@ pub enum Command {
     Compose(ComposeArgs),
     /// Estimate the light (direction, strength, ambient) of a photo.
     EstimateLight(EstimateLightArgs),
+    /// Show the inference backend and each model slot; --bench times the models.
+    Models(super::models::ModelsArgs),
+    /// Run one ONNX model on an .npy tensor and write output 0 as .npy (testing aid).
+    #[command(hide = true)]
+    InferNpy(super::models::InferNpyArgs),
 }
 
 /// Settings shared by the commands that decode photos.
@@ -175,6 +193,14 @@ pub struct EstimateLightArgs {
     /// Decode with a pure power curve of this exponent instead of sRGB.
     #[arg(long, value_name = "G", value_parser = parse_gamma)]
     pub gamma: Option<f32>,
+}
+
+fn parse_backend(s: &str) -> Result<BackendChoice, String> {
+    s.parse()
+}
+
+fn parse_model(s: &str) -> Result<(Slot, PathBuf), String> {
+    relight::infer::config::parse_model_override(s)
 }
 
 fn parse_floats<const N: usize>(s: &str) -> Result<[f32; N], String> {

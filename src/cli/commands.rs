@@ -9,6 +9,7 @@ use relight::color::Transfer;
 use relight::compose::{paste, Placement};
 use relight::decode::{check_mask, find_image, load_mask, load_raster, Limits};
 use relight::export::{check_not_input, output_format, save_json, save_raster};
+use relight::infer::{build_stages, Config, StageSetup};
 use relight::pipeline::{
     analyse_scene, harmonize, AlbedoMode, Harmonization, LightOverride, Options, Stages,
 };
@@ -22,14 +23,42 @@ use super::args::{
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     let verbose = cli.verbose;
-    match cli.command {
+    match &cli.command {
         None => {
             usage();
             Ok(())
         }
-        Some(Command::Harmonize(a)) => harmonize_cmd(&a, verbose),
-        Some(Command::Compose(a)) => compose_cmd(&a, verbose),
-        Some(Command::EstimateLight(a)) => estimate_light_cmd(&a, verbose),
+        Some(Command::Harmonize(a)) => harmonize_cmd(a, &stage_setup(&cli)?, verbose),
+        Some(Command::Compose(a)) => compose_cmd(a, &stage_setup(&cli)?, verbose),
+        Some(Command::EstimateLight(a)) => estimate_light_cmd(a, &stage_setup(&cli)?, verbose),
+        Some(Command::Models(a)) => super::models::models_cmd(a, &config(&cli)?, cli.backend),
+        Some(Command::InferNpy(a)) => super::models::infer_npy_cmd(a, &config(&cli)?, cli.backend),
+    }
+}
+
+/// The configuration file (`--config` or the default) with `--model` applied.
+pub fn config(cli: &Cli) -> Result<Config> {
+    let mut cfg = Config::load_or_default(cli.config.as_deref())?;
+    for (slot, path) in &cli.models {
+        cfg.set_model(*slot, path.clone());
+    }
+    Ok(cfg)
+}
+
+/// The stages for this command line; model problems become warnings (stderr).
+fn stage_setup(cli: &Cli) -> Result<StageSetup> {
+    let setup = build_stages(&config(cli)?, cli.backend);
+    print_warnings(&setup);
+    if cli.verbose && relight::infer::backend::active().is_some() {
+        eprintln!("inference: {}", relight::infer::backend_label());
+    }
+    Ok(setup)
+}
+
+/// Prints (and clears) the model warnings collected so far.
+fn print_warnings(setup: &StageSetup) {
+    for w in setup.warnings.drain() {
+        eprintln!("relight: warning: {}", w.replace('\n', " "));
     }
 }
 
@@ -142,10 +171,10 @@ struct Job<'a> {
     layers: Option<&'a Path>,
 }
 
-fn harmonize_cmd(a: &HarmonizeArgs, verbose: bool) -> Result<()> {
+fn harmonize_cmd(a: &HarmonizeArgs, setup: &StageSetup, verbose: bool) -> Result<()> {
     let opts = options(&a.common);
     if let (Some(input), Some(output)) = (&a.input_dir, &a.output_dir) {
-        return batch(input, output, a, &opts, verbose);
+        return batch(input, output, a, setup, &opts, verbose);
     }
     let (Some(bg), Some(composite), Some(mask), Some(out)) = (&a.bg, &a.composite, &a.mask, &a.out)
     else {
@@ -161,13 +190,14 @@ fn harmonize_cmd(a: &HarmonizeArgs, verbose: bool) -> Result<()> {
         light_json: a.light_json.as_deref(),
         layers: a.layers.as_deref(),
     };
-    run_job(&job, &a.light, &a.albedo, &opts, verbose)
+    run_job(&job, &a.light, &a.albedo, setup, &opts, verbose)
 }
 
 fn run_job(
     job: &Job<'_>,
     light: &LightArgs,
     albedo: &AlbedoArgs,
+    setup: &StageSetup,
     opts: &Options,
     verbose: bool,
 ) -> Result<()> {
@@ -187,7 +217,7 @@ fn run_job(
     check_mask(&mask, composite.width(), composite.height(), job.mask)?;
     let outputs = (job.out, job.light_json, job.layers);
     harmonize_and_write(
-        &bg, &composite, &mask, outputs, light, albedo, opts, verbose, t0,
+        &bg, &composite, &mask, outputs, light, albedo, setup, opts, verbose, t0,
     )
 }
 
@@ -201,14 +231,15 @@ fn harmonize_and_write(
     (out, light_json, layers): (&Path, Option<&Path>, Option<&Path>),
     light: &LightArgs,
     albedo: &AlbedoArgs,
+    setup: &StageSetup,
     opts: &Options,
     verbose: bool,
     t0: Instant,
 ) -> Result<()> {
     let t_decode = t0.elapsed();
-    let stages = Stages::default();
+    let stages = &setup.stages;
     let h = harmonize(
-        &stages,
+        stages,
         bg,
         composite,
         mask,
@@ -217,11 +248,12 @@ fn harmonize_and_write(
         opts,
     )?;
     let t_run = t0.elapsed();
-    finish(&h, &stages, out, light_json, layers, opts)?;
+    print_warnings(setup);
+    finish(&h, stages, out, light_json, layers, opts)?;
     if verbose {
         report(
             &h,
-            &stages,
+            stages,
             t_decode.as_secs_f64(),
             t_run.as_secs_f64(),
             t0.elapsed().as_secs_f64(),
@@ -288,6 +320,7 @@ fn batch(
     input: &Path,
     output: &Path,
     a: &HarmonizeArgs,
+    setup: &StageSetup,
     opts: &Options,
     verbose: bool,
 ) -> Result<()> {
@@ -331,7 +364,7 @@ fn batch(
                 light_json: Some(&light_json),
                 layers: None,
             };
-            run_job(&job, &a.light, &a.albedo, opts, verbose)
+            run_job(&job, &a.light, &a.albedo, setup, opts, verbose)
         })();
         match result {
             Ok(()) => {
@@ -355,7 +388,7 @@ fn batch(
     Ok(())
 }
 
-fn compose_cmd(a: &ComposeArgs, verbose: bool) -> Result<()> {
+fn compose_cmd(a: &ComposeArgs, setup: &StageSetup, verbose: bool) -> Result<()> {
     let opts = options(&a.common);
     let mut inputs: Vec<&Path> = vec![&a.bg, &a.fg];
     if let Some(m) = &a.mask {
@@ -411,7 +444,7 @@ fn compose_cmd(a: &ComposeArgs, verbose: bool) -> Result<()> {
         a.layers.as_deref(),
     );
     harmonize_and_write(
-        &bg, &composite, &mask, outputs, &a.light, &a.albedo, &opts, verbose, t0,
+        &bg, &composite, &mask, outputs, &a.light, &a.albedo, setup, &opts, verbose, t0,
     )
 }
 
@@ -425,18 +458,18 @@ fn check_mask_of_object(mask: &relight::buffer::Plane, fg: &Raster, path: &Path)
 }
 
 #[allow(clippy::print_stdout)]
-fn estimate_light_cmd(a: &EstimateLightArgs, verbose: bool) -> Result<()> {
+fn estimate_light_cmd(a: &EstimateLightArgs, setup: &StageSetup, verbose: bool) -> Result<()> {
     let opts = Options {
         transfer: transfer(a.gamma),
         ..Options::default()
     };
     let image = load_raster(&a.image, opts.limits)?;
-    let stages = Stages::default();
+    let stages: &Stages = &setup.stages;
     let scene = match &a.normals {
-        None => analyse_scene(&stages, &image, &opts)?,
+        None => analyse_scene(stages, &image, &opts)?,
         Some(np) => {
             let normals = load_normals(np, image.width(), image.height(), opts.limits)?;
-            let mut scene = analyse_scene(&stages, &image, &opts)?;
+            let mut scene = analyse_scene(stages, &image, &opts)?;
             let n = resize_normals(&normals, scene.image.width, scene.image.height);
             let fit = relight::light::fit_light(&scene.intrinsic.shading, &n, &scene.valid)
                 .with_context(|| format!("light fit with the given normals: {}", np.display()))?;
@@ -446,6 +479,7 @@ fn estimate_light_cmd(a: &EstimateLightArgs, verbose: bool) -> Result<()> {
             scene
         }
     };
+    print_warnings(setup);
     for w in &scene.warnings {
         eprintln!("relight: warning: {w}");
     }

@@ -3,6 +3,7 @@
 
 mod args;
 mod commands;
+mod models;
 
 use std::process::ExitCode;
 

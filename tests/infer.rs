@@ -1,0 +1,372 @@
+//! The inference layer in-process, on the tract backend (one backend per
+//! process: the ONNX Runtime comparisons spawn the binary, see
+//! `tests/infer_cli.rs`). Every fixture comes from
+//! `tests/fixtures/models/make_fixtures.py` and has a predictable output.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use glam::Vec3;
+use relight::buffer::{Normals, Plane, Rgb};
+use relight::infer::adapters::albedo::OnnxHarmonizer;
+use relight::infer::adapters::depth::OnnxDepth;
+use relight::infer::adapters::intrinsic::OnnxIntrinsic;
+use relight::infer::adapters::normals::OnnxNormals;
+use relight::infer::adapters::reshade::OnnxReshader;
+use relight::infer::adapters::Runner;
+use relight::infer::config::{Config, InputEncoding, SlotConfig};
+use relight::infer::fallback::{Fallback, Warnings};
+use relight::infer::tiling::Planar;
+use relight::infer::{backend, build_stages, BackendChoice, BackendKind, Model, Slot};
+use relight::intrinsic::IntrinsicEstimator;
+use relight::normals::NormalsEstimator;
+use relight::pipeline::AlbedoHarmonizer;
+use relight::reshade::{NoReshade, ReshadeInput, Reshader};
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/models")
+        .join(name)
+}
+
+fn tract() {
+    let info = backend::init(BackendChoice::Tract, None).unwrap();
+    assert_eq!(info.kind, BackendKind::Tract);
+}
+
+fn runner(slot: Slot, name: &str, cfg: &SlotConfig) -> Runner {
+    tract();
+    Runner::load(slot, &fixture(name), cfg).unwrap()
+}
+
+/// A 50x30 object input: a lambertian ramp, normals toward the viewer.
+struct Scene {
+    mask: Plane,
+    rgb: Rgb,
+    lambertian: Plane,
+    normals: Normals,
+    depth: Plane,
+}
+
+fn scene(w: usize, h: usize) -> Scene {
+    let lambertian = Plane::from_vec(
+        w,
+        h,
+        (0..w * h)
+            .map(|i| 0.05 + 1.5 * ((i % w) as f32 / w as f32) + 0.2 * ((i / w) as f32 / h as f32))
+            .collect(),
+    )
+    .unwrap();
+    Scene {
+        mask: Plane::filled(w, h, 1.0),
+        rgb: lambertian.map(|s| [0.5 * s, 0.4 * s, 0.3 * s]),
+        lambertian,
+        normals: Normals::filled(w, h, Vec3::Z),
+        depth: Plane::filled(w, h, 0.5),
+    }
+}
+
+impl Scene {
+    fn input(&self) -> ReshadeInput<'_> {
+        ReshadeInput {
+            mask: &self.mask,
+            rgb: &self.rgb,
+            lambertian: &self.lambertian,
+            normals: &self.normals,
+            depth: &self.depth,
+        }
+    }
+}
+
+#[test]
+fn reshade_affine_gives_the_predicted_shading() {
+    let r = OnnxReshader::new(runner(
+        Slot::Reshade,
+        "reshade_affine.onnx",
+        &SlotConfig::default(),
+    ));
+    let sc = scene(50, 30);
+    let out = r.reshade(&sc.input()).unwrap();
+    assert_eq!((out.width, out.height), (50, 30));
+    for (o, s) in out.data.iter().zip(&sc.lambertian.data) {
+        let x = 0.5 / (1.0 + s) + 0.25;
+        let expect = 1.0 / x - 1.0;
+        assert!((o - expect).abs() < 1e-4, "{o} vs {expect}");
+    }
+}
+
+#[test]
+fn reshade_at_a_capped_working_size_keeps_full_resolution_detail() {
+    // The identity network at working size 32 on a 200x120 crop: the ratio
+    // refined/lambertian is 1, so the full-resolution Lambertian comes back.
+    let cfg = SlotConfig {
+        size: Some(32),
+        ..SlotConfig::default()
+    };
+    let r = OnnxReshader::new(runner(Slot::Reshade, "reshade_identity.onnx", &cfg));
+    let sc = scene(200, 120);
+    let out = r.reshade(&sc.input()).unwrap();
+    assert_eq!((out.width, out.height), (200, 120));
+    let worst = out
+        .data
+        .iter()
+        .zip(&sc.lambertian.data)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-3, "worst {worst}");
+}
+
+#[test]
+fn tiled_and_whole_runs_agree() {
+    let whole = runner(Slot::Reshade, "reshade_conv.onnx", &SlotConfig::default());
+    let tiled = runner(
+        Slot::Reshade,
+        "reshade_conv.onnx",
+        &SlotConfig {
+            tile: Some(64),
+            overlap: Some(16),
+            ..SlotConfig::default()
+        },
+    );
+    let sc = scene(150, 90);
+    let a = OnnxReshader::new(whole).reshade(&sc.input()).unwrap();
+    let b = OnnxReshader::new(tiled).reshade(&sc.input()).unwrap();
+    let diffs: Vec<f32> = a
+        .data
+        .iter()
+        .zip(&b.data)
+        .map(|(x, y)| (x - y).abs())
+        .collect();
+    let mean = diffs.iter().sum::<f32>() / diffs.len() as f32;
+    let max = diffs.iter().copied().fold(0.0, f32::max);
+    // Seams: pixels next to a tile edge see replicated padding, weighted
+    // lightly by the cross-fade; everywhere else the tiles agree.
+    assert!(mean < 1e-3 && max < 0.25, "mean {mean} max {max}");
+}
+
+#[test]
+fn normals_in_opencv_axes_are_converted() {
+    let cfg = SlotConfig {
+        convention: Some(relight::infer::config::NormalsConvention::Opencv),
+        ..SlotConfig::default()
+    };
+    let n = OnnxNormals::new(runner(Slot::Normals, "normals_opencv.onnx", &cfg), &cfg);
+    let img = Rgb::filled(45, 20, [0.3, 0.5, 0.7]);
+    let out = n.scene_normals(&img, &Plane::filled(45, 20, 1.0)).unwrap();
+    assert_eq!((out.width, out.height), (45, 20));
+    for v in &out.data {
+        assert!((*v - Vec3::new(0.48, -0.36, 0.8)).length() < 1e-4, "{v}");
+    }
+    let obj = n
+        .object_normals(
+            &img,
+            &Plane::filled(45, 20, 1.0),
+            &Plane::filled(45, 20, 1.0),
+        )
+        .unwrap();
+    assert_eq!(obj, out);
+}
+
+#[test]
+fn depth_is_normalised_disparity() {
+    let cfg = SlotConfig {
+        input: Some(InputEncoding::Linear),
+        ..SlotConfig::default()
+    };
+    let d = OnnxDepth::new(runner(Slot::Depth, "depth_mean.onnx", &cfg), &cfg);
+    // Brightness ramps left to right: disparity (mean of channels) too.
+    let img = Rgb::from_vec(
+        40,
+        10,
+        (0..400).map(|i| [(i % 40) as f32 / 39.0; 3]).collect(),
+    )
+    .unwrap();
+    let out = d.predict(&img).unwrap();
+    for x in 0..40 {
+        let e = x as f32 / 39.0;
+        assert!(
+            (out.get(x, 5) - e).abs() < 1e-4,
+            "x {x}: {} vs {e}",
+            out.get(x, 5)
+        );
+    }
+}
+
+#[test]
+fn intrinsic_inverse_shading_keeps_the_product() {
+    let i = OnnxIntrinsic::new(
+        runner(
+            Slot::Intrinsic,
+            "intrinsic_half.onnx",
+            &SlotConfig::default(),
+        ),
+        &SlotConfig::default(),
+    );
+    let img = Rgb::from_vec(
+        33,
+        7,
+        (0..231)
+            .map(|k| [0.2, 0.1 + (k as f32) / 400.0, 0.6])
+            .collect(),
+    )
+    .unwrap();
+    let r = i.decompose(&img).unwrap();
+    for (k, p) in img.data.iter().enumerate() {
+        assert!((r.shading.data[k] - 1.0).abs() < 1e-5, "S = 1/0.5 - 1 = 1");
+        for c in 0..3 {
+            assert!((r.albedo.data[k][c] * r.shading.data[k] - p[c]).abs() < 1e-6);
+        }
+    }
+}
+
+#[test]
+fn albedo_parameters_become_the_edit() {
+    let h = OnnxHarmonizer::new(runner(
+        Slot::Albedo,
+        "albedo_params.onnx",
+        &SlotConfig::default(),
+    ));
+    let albedo = Rgb::filled(20, 20, [0.4, 0.3, 0.2]);
+    let mut mask = Plane::filled(20, 20, 0.0);
+    mask.set(10, 10, 1.0);
+    let e = h.estimate(&albedo, &mask, 1.0).unwrap();
+    assert!((e.exposure - 0.5).abs() < 1e-6);
+    assert!((e.saturation - 1.2).abs() < 1e-5);
+    assert!(e.white_balance[0] > e.white_balance[1] && e.white_balance[1] > e.white_balance[2]);
+    let half = h.estimate(&albedo, &mask, 0.5).unwrap();
+    assert!((half.exposure - 0.25).abs() < 1e-6);
+}
+
+#[test]
+fn wrong_channels_name_the_file_and_the_contract() {
+    tract();
+    let e = Runner::load(
+        Slot::Reshade,
+        &fixture("wrong_channels.onnx"),
+        &SlotConfig::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("wrong_channels.onnx"), "{e}");
+    assert!(
+        e.contains("[1, 3, ?, ?]") && e.contains("[1, 9, H, W]"),
+        "{e}"
+    );
+}
+
+#[test]
+fn broken_model_files_are_clean_errors() {
+    tract();
+    let dir = tempfile::tempdir().unwrap();
+    let garbage = dir.path().join("garbage.onnx");
+    std::fs::write(
+        &garbage,
+        (0..5000u32)
+            .map(|i| (i.wrapping_mul(2654435761) >> 24) as u8)
+            .collect::<Vec<_>>(),
+    )
+    .unwrap();
+    let truncated = dir.path().join("truncated.onnx");
+    let good = std::fs::read(fixture("reshade_conv.onnx")).unwrap();
+    std::fs::write(&truncated, &good[..good.len() / 2]).unwrap();
+    let empty = dir.path().join("empty.onnx");
+    std::fs::write(&empty, b"").unwrap();
+    let text = dir.path().join("text.onnx");
+    std::fs::write(&text, b"this is not a model\n").unwrap();
+    let cases: Vec<(PathBuf, &str)> = vec![
+        (garbage, "garbage.onnx"),
+        (truncated, "truncated.onnx"),
+        (empty, "empty"),
+        (text, "text.onnx"),
+        (dir.path().to_owned(), "folder"),
+        (dir.path().join("missing.onnx"), "not found"),
+    ];
+    for (path, expect) in cases {
+        let e = Model::load(&path).unwrap_err().to_string();
+        assert!(e.contains(expect), "{}: {e}", path.display());
+        assert!(e.ends_with(&path.display().to_string()), "path last: {e}");
+    }
+}
+
+#[test]
+fn nan_output_falls_back_with_a_warning() {
+    let nan = OnnxReshader::new(runner(
+        Slot::Reshade,
+        "reshade_nan.onnx",
+        &SlotConfig::default(),
+    ));
+    let warnings = Warnings::default();
+    let primary: Arc<dyn Reshader> = Arc::new(nan);
+    let f = Fallback::new(
+        primary.clone(),
+        Arc::new(NoReshade),
+        "reshade",
+        warnings.clone(),
+    );
+    let sc = scene(20, 10);
+    // The adapter reports the NaNs...
+    let e = primary.reshade(&sc.input()).unwrap_err().to_string();
+    assert!(e.contains("NaN") && e.contains("reshade_nan.onnx"), "{e}");
+    // ... and the stage falls back to the built-in.
+    let out = f.reshade(&sc.input()).unwrap();
+    assert_eq!(out, sc.lambertian);
+    let w = warnings.drain();
+    assert_eq!(w.len(), 1);
+    assert!(
+        w[0].contains("NaN") && w[0].contains("built-in"),
+        "{}",
+        w[0]
+    );
+}
+
+#[test]
+fn build_stages_uses_models_and_falls_back_on_bad_ones() {
+    tract();
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.onnx");
+    std::fs::write(&bad, b"\x08\x07garbage").unwrap();
+    let mut cfg = Config {
+        backend: Some(BackendChoice::Tract),
+        ..Config::default()
+    };
+    cfg.set_model(Slot::Reshade, fixture("reshade_identity.onnx"));
+    cfg.set_model(Slot::Normals, bad.clone());
+    cfg.set_model(Slot::Depth, fixture("reshade_affine.onnx"));
+    let setup = build_stages(&cfg, None);
+    assert!(setup
+        .stages
+        .reshader
+        .name()
+        .contains("reshade_identity.onnx"));
+    assert_eq!(
+        setup.stages.normals.name(),
+        relight::pipeline::Stages::default().normals.name()
+    );
+    let w = setup.warnings.snapshot();
+    assert_eq!(w.len(), 2, "{w:?}");
+    assert!(w
+        .iter()
+        .any(|m| m.contains("bad.onnx") && m.contains("built-in normals")));
+    assert!(w
+        .iter()
+        .any(|m| m.contains("reshade_affine.onnx") && m.contains("[1, 3, H, W]")));
+    let slots = &setup.slots;
+    assert!(slots[4].model.is_some() && slots[4].error.is_none());
+    assert!(slots[2].model.is_some() && slots[2].error.is_some());
+    // Defaults: no model, no backend needed, no warnings.
+    let plain = build_stages(&Config::default(), None);
+    assert!(plain.warnings.snapshot().is_empty());
+    assert!(plain.slots.iter().all(|s| s.model_source.is_none()));
+}
+
+#[test]
+fn runner_handles_sizes_that_are_not_multiples() {
+    let r = runner(Slot::Reshade, "reshade_conv.onnx", &SlotConfig::default());
+    for (w, h) in [(1, 1), (31, 33), (64, 32), (5, 90)] {
+        let t = Planar::new(9, h, w, vec![0.5; 9 * w * h]).unwrap();
+        let out = r.forward(&t).unwrap();
+        assert_eq!((out.channels, out.height, out.width), (1, h, w));
+    }
+}
