@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 use relight::gui::{run_native, Automation, EditorConfig};
+use relight::infer::StageSetup;
 
 /// Flags of `relight gui`.
 #[derive(Debug, Args)]
@@ -63,22 +64,27 @@ fn parse_size(s: &str) -> Result<[f32; 2], String> {
     Ok([p(w)?, p(h)?])
 }
 
-/// The backend label for the status bar. The inference layer fills this in
-/// when it lands; until then the built-in stages run on the CPU.
+/// The backend label for the status bar: the inference backend when a model
+/// slot started one, else the built-in (non-learned) stages on the CPU.
 #[must_use]
 pub fn backend_label() -> String {
-    "built-in (CPU)".into()
+    if relight::infer::backend::active().is_some() {
+        relight::infer::backend_label()
+    } else {
+        "built-in stages (CPU), no ONNX model".into()
+    }
 }
 
 /// Opens the editor.
 #[allow(clippy::print_stdout)]
-pub fn run(args: &GuiArgs, _verbose: bool) -> Result<()> {
+pub fn run(args: &GuiArgs, setup: &StageSetup, _verbose: bool) -> Result<()> {
     let mut config = EditorConfig {
         background: args.bg.clone(),
         object: args.fg.clone(),
         mask: args.mask.clone(),
         project: args.project.clone(),
         backend_label: backend_label(),
+        stages: setup.stages.clone(),
         recent_path: relight::gui::project::RecentFiles::default_path(),
         ..EditorConfig::default()
     };

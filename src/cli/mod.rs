@@ -4,6 +4,7 @@
 mod args;
 mod commands;
 mod gui;
+mod models;
 
 use std::process::ExitCode;
 
