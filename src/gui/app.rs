@@ -892,20 +892,25 @@ impl EditorApp {
         let opts = texture_options();
         let comp = block_image(rect.width, rect.height, &px.composite);
         let base_shading = scene.images.get(&Layer::Shading);
+        let mask = &p.analysis.mask;
         let surround = |block: &[[u8; 4]]| {
+            use rayon::prelude::*;
             let mut img = block_image(rect.width, rect.height, block);
             if let Some(base) = base_shading {
                 let bw = base.width();
-                for y in 0..rect.height {
-                    for x in 0..rect.width {
-                        let j = y * rect.width + x;
-                        if p.analysis.mask.data[j] <= 0.0 {
-                            if let Some(&b) = base.pixels.get((rect.y + y) * bw + rect.x + x) {
-                                img.pixels[j] = b;
+                img.pixels
+                    .par_chunks_mut(rect.width.max(1))
+                    .enumerate()
+                    .for_each(|(y, row)| {
+                        let src = (rect.y + y) * bw + rect.x;
+                        for (x, px) in row.iter_mut().enumerate() {
+                            if mask.data[y * rect.width + x] <= 0.0 {
+                                if let Some(&b) = base.pixels.get(src + x) {
+                                    *px = b;
+                                }
                             }
                         }
-                    }
-                }
+                    });
             }
             img
         };

@@ -114,6 +114,10 @@ pub fn light_sphere_ui(
         painter.circle_filled(to_screen(d), 4.5, Color32::from_rgb(40, 140, 255));
         painter.circle_stroke(to_screen(d), 4.5, Stroke::new(1.5, Color32::WHITE));
     }
+    if response.dragged() {
+        // No tooltip over the sliders while dragging.
+        return response;
+    }
     response.on_hover_text(
         "Drag to point the light (front hemisphere). Blue dot: current light; orange ring: estimated light.",
     )

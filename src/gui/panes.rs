@@ -253,7 +253,7 @@ pub fn paste_block(image: &mut ColorImage, rect: Rect, block: &ColorImage) {
 pub fn block_image(width: usize, height: usize, px: &[[u8; 4]]) -> ColorImage {
     ColorImage::new(
         [width, height],
-        px.iter()
+        px.par_iter()
             .map(|p| Color32::from_rgb(p[0], p[1], p[2]))
             .collect(),
     )
