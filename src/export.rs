@@ -42,6 +42,15 @@ pub fn atomic_write(
         write(&mut w)?;
         w.flush().map_err(|e| write_error(path, e))?;
     }
+    // Temporary files are created owner-only (0600); an export is an ordinary
+    // file, so it gets the usual rw-r--r-- before it takes its final name.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        tmp.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644))
+            .map_err(|e| write_error(path, e))?;
+    }
     tmp.persist(path).map_err(|e| write_error(path, e.error))?;
     Ok(())
 }
@@ -248,6 +257,17 @@ mod tests {
         assert_eq!(b.len(), 10 + hlen + 24);
         assert_eq!(&b[10 + hlen..10 + hlen + 4], &1.0f32.to_le_bytes());
         assert!(save_npy(&[1.0], &[2], &p).is_err());
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn written_files_are_world_readable() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("x.json");
+        save_json(&1, &p).unwrap();
+        let mode = std::fs::metadata(&p).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o644);
     }
 
     #[test]

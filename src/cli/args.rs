@@ -63,6 +63,17 @@ pub struct CommonArgs {
     pub gamma: Option<f32>,
 }
 
+/// Which re-shading stage refines the object's Lambertian shading.
+#[derive(Debug, Args, Clone)]
+pub struct ReshadeArgs {
+    /// Re-shading: `none` (Lambertian shading passed through; the default, as
+    /// the shipped network does not yet meet its quality target, see
+    /// assets/models/MODEL_CARD.md), `builtin` (that network), or an .onnx
+    /// file following the reshade contract. Same as --model reshade=....
+    #[arg(long, value_name = "builtin|none|PATH")]
+    pub reshade: Option<PathBuf>,
+}
+
 /// Manual light settings that replace the estimate.
 #[derive(Debug, Args, Clone, Copy)]
 pub struct LightArgs {
@@ -141,6 +152,8 @@ pub struct HarmonizeArgs {
     #[command(flatten)]
     pub albedo: AlbedoArgs,
     #[command(flatten)]
+    pub reshade: ReshadeArgs,
+    #[command(flatten)]
     pub common: CommonArgs,
 }
 
@@ -176,6 +189,8 @@ pub struct ComposeArgs {
     pub light: LightArgs,
     #[command(flatten)]
     pub albedo: AlbedoArgs,
+    #[command(flatten)]
+    pub reshade: ReshadeArgs,
     #[command(flatten)]
     pub common: CommonArgs,
 }

@@ -51,6 +51,14 @@ pub fn config(cli: &Cli) -> Result<Config> {
     for (slot, path) in &cli.models {
         cfg.set_model(*slot, path.clone());
     }
+    let reshade = match &cli.command {
+        Some(Command::Harmonize(a)) => a.reshade.reshade.clone(),
+        Some(Command::Compose(a)) => a.reshade.reshade.clone(),
+        _ => None,
+    };
+    if let Some(path) = reshade {
+        cfg.set_model(relight::infer::slots::Slot::Reshade, path);
+    }
     Ok(cfg)
 }
 

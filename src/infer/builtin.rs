@@ -2,16 +2,20 @@
 //! network lives in `assets/models/` and works offline).
 //!
 //! The project's re-shading model is trained in `training/` and exported to
-//! `assets/models/reshade.onnx`. Until that file exists this is `None` and
-//! the `reshade` slot's built-in is [`crate::reshade::NoReshade`]. To ship
-//! it, replace the `None` below with
-//! `Some(include_bytes!("../../assets/models/reshade.onnx"))`: the model is
-//! then loaded (on first use of the stages), checked against the `reshade`
-//! contract, run at the slot's working size, and `--model reshade=none`
-//! still selects the Lambertian pass-through.
+//! `assets/models/reshade.onnx`; it is embedded here, checked against the
+//! `reshade` contract when loaded, and run at the slot's working size.
+//! It is used when asked for (`--reshade builtin`, `--model reshade=builtin`,
+//! `path = "builtin"` in the config); see [`RESHADE_BY_DEFAULT`].
 
-/// The embedded `assets/models/reshade.onnx`, when shipped.
-pub const RESHADE_ONNX: Option<&[u8]> = None;
+/// The embedded `assets/models/reshade.onnx`.
+pub const RESHADE_ONNX: Option<&[u8]> = Some(include_bytes!("../../assets/models/reshade.onnx"));
+
+/// Whether the embedded network is the default re-shader. Not yet: on the
+/// held-out renders it brings the shading MSE to 77% of the Lambertian
+/// input's, short of the 60% target, and it is worse than Lambertian when the
+/// object was lit by another light (assets/models/MODEL_CARD.md). Until a
+/// model meets the target the default stays the honest pass-through.
+pub const RESHADE_BY_DEFAULT: bool = false;
 
 /// How the embedded re-shading model is named in messages and `relight models`.
 pub const RESHADE_NAME: &str = "built-in assets/models/reshade.onnx";

@@ -347,7 +347,12 @@ impl Config {
     /// What `slot` runs.
     #[must_use]
     pub fn choice(&self, slot: Slot) -> ModelChoice {
-        choice_of(self.slot(slot).path.as_deref())
+        let settings = self.slot(slot);
+        let path = settings.path.as_deref();
+        if slot == Slot::Reshade && path.is_none() && !super::builtin::RESHADE_BY_DEFAULT {
+            return ModelChoice::Passthrough;
+        }
+        choice_of(path)
     }
 
     /// Applies `--model SLOT=PATH` (`PATH` = `builtin` selects the built-in).
