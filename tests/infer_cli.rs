@@ -399,3 +399,55 @@ fn onnxruntime_requested_but_missing_is_clear_and_jobs_still_succeed() {
     let o = without_onnxruntime(&["models"], dir.path());
     assert!(stdout(&o).contains("backend: tract"), "{}", stdout(&o));
 }
+
+#[test]
+fn reshade_flag_selects_the_reshader_and_falls_back_on_a_bad_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let [bg, comp, mask] = scene(dir.path());
+    let model = fixture("reshade_identity.onnx");
+    let missing = dir.path().join("missing.onnx");
+    let run = |reshade: Option<&Path>, out: &str| {
+        let out = dir.path().join(out);
+        let mut a = vec![
+            "--backend",
+            "tract",
+            "-v",
+            "harmonize",
+            "--bg",
+            s(&bg),
+            "--composite",
+            s(&comp),
+            "--mask",
+            s(&mask),
+            "--out",
+            s(&out),
+        ];
+        if let Some(p) = reshade {
+            a.extend(["--reshade", s(p)]);
+        }
+        relight(&a)
+    };
+    let default = run(None, "default.png");
+    assert!(default.status.success(), "{}", stderr(&default));
+    assert!(
+        !stderr(&default).contains("warning"),
+        "{}",
+        stderr(&default)
+    );
+    let none = run(Some(Path::new("none")), "none.png");
+    assert!(none.status.success(), "{}", stderr(&none));
+    let with = run(Some(&model), "model.png");
+    let err = stderr(&with);
+    assert!(with.status.success(), "{err}");
+    assert!(
+        err.contains("reshade_identity.onnx") && !err.contains("warning"),
+        "{err}"
+    );
+    let bad = run(Some(&missing), "bad.png");
+    let err = stderr(&bad);
+    assert!(bad.status.success(), "{err}");
+    assert!(
+        err.contains("relight: warning:") && err.contains("missing.onnx"),
+        "{err}"
+    );
+}
