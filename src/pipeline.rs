@@ -151,8 +151,31 @@ pub fn analyse_scene_linear(
     image: Rgb,
     exclude: Option<&Plane>,
 ) -> Result<SceneAnalysis> {
+    analyse_scene_steps(stages, image, exclude, |_| Ok::<(), Error>(()))
+}
+
+/// The steps of a scene analysis, in order, as reported to a progress callback.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SceneStep {
+    Decomposition,
+    Normals,
+    Light,
+}
+
+/// [`analyse_scene_linear`] calling `before(step)` ahead of each step, so a
+/// front end can show progress and stop early: an `Err` from `before` is
+/// returned as is.
+pub fn analyse_scene_steps<E: From<Error>>(
+    stages: &Stages,
+    image: Rgb,
+    exclude: Option<&Plane>,
+    mut before: impl FnMut(SceneStep) -> std::result::Result<(), E>,
+) -> std::result::Result<SceneAnalysis, E> {
+    before(SceneStep::Decomposition)?;
     let intrinsic = stages.intrinsic.decompose(&image)?;
+    before(SceneStep::Normals)?;
     let normals = stages.normals.scene_normals(&image, &intrinsic.shading)?;
+    before(SceneStep::Light)?;
     let valid = valid_pixels(&image, exclude);
     let mut warnings = Vec::new();
     let (fit, light) = match fit_light(&intrinsic.shading, &normals, &valid) {

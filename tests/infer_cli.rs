@@ -65,9 +65,14 @@ fn scene(dir: &Path) -> [PathBuf; 3] {
 }
 
 fn harmonize(dir: &Path, extra: &[&str], out: &str) -> Output {
+    harmonize_with(dir, extra, &[], out)
+}
+
+/// `relight GLOBAL... harmonize --bg .. --composite .. --mask .. --out OUT AFTER...`.
+fn harmonize_with(dir: &Path, global: &[&str], after: &[&str], out: &str) -> Output {
     let [bg, comp, mask] = scene(dir);
     let out = dir.join(out);
-    let mut args: Vec<&str> = extra.to_vec();
+    let mut args: Vec<&str> = global.to_vec();
     args.extend([
         "harmonize",
         "--bg",
@@ -79,6 +84,7 @@ fn harmonize(dir: &Path, extra: &[&str], out: &str) -> Output {
         "--out",
         s(&out),
     ]);
+    args.extend_from_slice(after);
     relight(&args)
 }
 
@@ -403,29 +409,11 @@ fn onnxruntime_requested_but_missing_is_clear_and_jobs_still_succeed() {
 #[test]
 fn reshade_flag_selects_the_reshader_and_falls_back_on_a_bad_file() {
     let dir = tempfile::tempdir().unwrap();
-    let [bg, comp, mask] = scene(dir.path());
     let model = fixture("reshade_identity.onnx");
     let missing = dir.path().join("missing.onnx");
     let run = |reshade: Option<&Path>, out: &str| {
-        let out = dir.path().join(out);
-        let mut a = vec![
-            "--backend",
-            "tract",
-            "-v",
-            "harmonize",
-            "--bg",
-            s(&bg),
-            "--composite",
-            s(&comp),
-            "--mask",
-            s(&mask),
-            "--out",
-            s(&out),
-        ];
-        if let Some(p) = reshade {
-            a.extend(["--reshade", s(p)]);
-        }
-        relight(&a)
+        let after: Vec<&str> = reshade.map_or(Vec::new(), |p| vec!["--reshade", s(p)]);
+        harmonize_with(dir.path(), &["--backend", "tract", "-v"], &after, out)
     };
     let default = run(None, "default.png");
     assert!(default.status.success(), "{}", stderr(&default));

@@ -13,10 +13,10 @@ use eframe::egui::{Color32, ColorImage};
 use crate::buffer::{Normals, Plane, Rgb};
 use crate::compose::{paste, Placement};
 use crate::decode::{check_mask, load_mask, load_raster};
-use crate::light::{fit_light, valid_pixels, Light};
+use crate::light::Light;
 use crate::pipeline::{
-    match_light_scale, object_rect, render_full, Harmonization, ObjectAnalysis, Options,
-    SceneAnalysis, Stages,
+    analyse_scene_steps, match_light_scale, object_rect, render_full, Harmonization,
+    ObjectAnalysis, Options, SceneAnalysis, SceneStep, Stages,
 };
 use crate::raster::Raster;
 use crate::resample::{fit_within, resize_plane, resize_rgb};
@@ -166,24 +166,19 @@ pub fn load_scene(
         Raster::from_linear_u8(&resize_rgb(&linear, dw, dh), opts.transfer)
     };
     drop(linear);
-    jc.stage(1)?;
-    let intrinsic = stages.intrinsic.decompose(&small)?;
-    jc.stage(2)?;
-    let normals = stages.normals.scene_normals(&small, &intrinsic.shading)?;
-    jc.stage(3)?;
-    let valid = valid_pixels(&small, None);
-    let mut warnings = Vec::new();
-    let (fit, light) = match fit_light(&intrinsic.shading, &normals, &valid) {
-        Ok(f) => (Some(f), f.light),
-        Err(e) => {
-            warnings.push(format!("{e}; using the default light"));
-            (None, Light::default())
-        }
-    };
+    // Stages 1-3 of the job: decomposition, normals, light fit.
+    let analysis = analyse_scene_steps(stages, small, None, |step| -> Result<()> {
+        jc.stage(match step {
+            SceneStep::Decomposition => 1,
+            SceneStep::Normals => 2,
+            SceneStep::Light => 3,
+        })?;
+        Ok(())
+    })?;
     jc.stage(4)?;
-    let albedo = resize_rgb(&intrinsic.albedo, dw, dh);
-    let shading = resize_plane(&intrinsic.shading, dw, dh);
-    let dnormals = resize_normals(&normals, dw, dh);
+    let albedo = resize_rgb(&analysis.intrinsic.albedo, dw, dh);
+    let shading = resize_plane(&analysis.intrinsic.shading, dw, dh);
+    let dnormals = resize_normals(&analysis.normals, dw, dh);
     let gain = shading_gain(&shading, None);
     let lut = SrgbLut::default();
     let original = rgb_image(&display.to_linear(opts.transfer), &lut);
@@ -200,15 +195,6 @@ pub fn load_scene(
     images.insert(Layer::Mask, black);
     images.insert(Layer::Composite, original.clone());
     images.insert(Layer::Original, original);
-    let analysis = SceneAnalysis {
-        image: small,
-        intrinsic,
-        normals,
-        valid,
-        fit,
-        light,
-        warnings,
-    };
     Ok(SceneData {
         path,
         full: Arc::new(full),
