@@ -154,11 +154,13 @@ pub fn analyse_scene_linear(
     analyse_scene_steps(stages, image, exclude, |_| Ok::<(), Error>(()))
 }
 
-/// The steps of a scene analysis, in order, as reported to a progress callback.
+/// The steps of a scene or object analysis, in order, as reported to a
+/// progress callback (a scene has no depth step, an object no light fit).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SceneStep {
+pub enum AnalysisStep {
     Decomposition,
     Normals,
+    Depth,
     Light,
 }
 
@@ -169,13 +171,13 @@ pub fn analyse_scene_steps<E: From<Error>>(
     stages: &Stages,
     image: Rgb,
     exclude: Option<&Plane>,
-    mut before: impl FnMut(SceneStep) -> std::result::Result<(), E>,
+    mut before: impl FnMut(AnalysisStep) -> std::result::Result<(), E>,
 ) -> std::result::Result<SceneAnalysis, E> {
-    before(SceneStep::Decomposition)?;
+    before(AnalysisStep::Decomposition)?;
     let intrinsic = stages.intrinsic.decompose(&image)?;
-    before(SceneStep::Normals)?;
+    before(AnalysisStep::Normals)?;
     let normals = stages.normals.scene_normals(&image, &intrinsic.shading)?;
-    before(SceneStep::Light)?;
+    before(AnalysisStep::Light)?;
     let valid = valid_pixels(&image, exclude);
     let mut warnings = Vec::new();
     let (fit, light) = match fit_light(&intrinsic.shading, &normals, &valid) {
@@ -241,10 +243,25 @@ pub fn analyse_object_linear(
     image: Rgb,
     mask: Plane,
 ) -> Result<ObjectAnalysis> {
+    analyse_object_steps(stages, rect, image, mask, |_| Ok::<(), Error>(()))
+}
+
+/// [`analyse_object_linear`] calling `before(step)` ahead of each step
+/// (decomposition, normals, depth), like [`analyse_scene_steps`].
+pub fn analyse_object_steps<E: From<Error>>(
+    stages: &Stages,
+    rect: Rect,
+    image: Rgb,
+    mask: Plane,
+    mut before: impl FnMut(AnalysisStep) -> std::result::Result<(), E>,
+) -> std::result::Result<ObjectAnalysis, E> {
+    before(AnalysisStep::Decomposition)?;
     let intrinsic = stages.intrinsic.decompose(&image)?;
+    before(AnalysisStep::Normals)?;
     let normals = stages
         .normals
         .object_normals(&image, &intrinsic.shading, &mask)?;
+    before(AnalysisStep::Depth)?;
     let depth = stages.depth.depth(&image, &normals, &mask)?;
     Ok(ObjectAnalysis {
         rect,

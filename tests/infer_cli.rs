@@ -31,6 +31,11 @@ fn fixture(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// The shipped re-shading model (`assets/models/reshade.onnx`).
+fn shipped_reshader() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/models/reshade.onnx")
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -301,20 +306,27 @@ fn both_backends_agree_on_every_fixture() {
         ("depth_mean.onnx", 3),
         ("albedo_params.onnx", 4),
         ("wrong_channels.onnx", 3),
+        ("reshade.onnx (shipped)", 9),
     ];
     let have_ort = onnxruntime_available("both_backends_agree_on_every_fixture");
     for (name, c) in cases {
+        let model = if name.ends_with("(shipped)") {
+            shipped_reshader()
+        } else {
+            fixture(name)
+        };
         let input = npy_input(dir.path(), c, 64, 96);
-        let t = dir.path().join(format!("{name}.tract.npy"));
-        let o = run_npy("tract", &fixture(name), &input, &t);
+        let stem = name.replace([' ', '(', ')'], "_");
+        let t = dir.path().join(format!("{stem}.tract.npy"));
+        let o = run_npy("tract", &model, &input, &t);
         assert!(o.status.success(), "{name}: {}", stderr(&o));
         assert!(stderr(&o).contains("backend: tract"));
         let (ts, tv) = relight::infer::npy::load_npy(&t).unwrap();
         if !have_ort {
             continue;
         }
-        let r = dir.path().join(format!("{name}.ort.npy"));
-        let o = run_npy("onnxruntime", &fixture(name), &input, &r);
+        let r = t.with_extension("ort.npy");
+        let o = run_npy("onnxruntime", &model, &input, &r);
         assert!(o.status.success(), "{name}: {}", stderr(&o));
         assert!(
             stderr(&o).contains("backend: ONNX Runtime"),
@@ -438,4 +450,55 @@ fn reshade_flag_selects_the_reshader_and_falls_back_on_a_bad_file() {
         err.contains("relight: warning:") && err.contains("missing.onnx"),
         "{err}"
     );
+}
+
+#[test]
+fn the_shipped_reshader_runs_on_both_backends() {
+    let dir = tempfile::tempdir().unwrap();
+    let name = relight::infer::builtin::RESHADE_NAME;
+    let builtin = ["--reshade", "builtin"];
+    let tract = harmonize_with(
+        dir.path(),
+        &["--backend", "tract", "-v"],
+        &builtin,
+        "tract.png",
+    );
+    let err = stderr(&tract);
+    assert!(tract.status.success(), "{err}");
+    assert!(err.contains(name) && !err.contains("warning"), "{err}");
+    // It changes the shading: the result differs from the pass-through.
+    let none = harmonize_with(dir.path(), &[], &["--reshade", "none"], "none.png");
+    assert!(none.status.success(), "{}", stderr(&none));
+    let a = image::open(dir.path().join("tract.png")).unwrap().to_rgb8();
+    let b = image::open(dir.path().join("none.png")).unwrap().to_rgb8();
+    assert_ne!(a, b, "the network left the Lambertian result unchanged");
+    // The default is the network exactly when RESHADE_BY_DEFAULT says so.
+    let default = harmonize(dir.path(), &["--backend", "tract", "-v"], "default.png");
+    assert!(default.status.success(), "{}", stderr(&default));
+    assert_eq!(
+        stderr(&default).contains(name),
+        relight::infer::builtin::RESHADE_BY_DEFAULT,
+        "{}",
+        stderr(&default)
+    );
+    if !onnxruntime_available("the_shipped_reshader_runs_on_both_backends") {
+        return;
+    }
+    let ort = harmonize_with(
+        dir.path(),
+        &["--backend", "onnxruntime", "-v"],
+        &builtin,
+        "ort.png",
+    );
+    let err = stderr(&ort);
+    assert!(ort.status.success(), "{err}");
+    assert!(err.contains(name) && !err.contains("warning"), "{err}");
+    let c = image::open(dir.path().join("ort.png")).unwrap().to_rgb8();
+    let worst = a
+        .pixels()
+        .zip(c.pixels())
+        .flat_map(|(p, q)| (0..3).map(move |k| (i32::from(p.0[k]) - i32::from(q.0[k])).abs()))
+        .max()
+        .unwrap();
+    assert!(worst <= 1, "backends differ by {worst} codes");
 }

@@ -1,6 +1,10 @@
 #!/usr/bin/env python3
 """Validation on the held-out scenes (training/data/samples/val, scene id % 10 == 9).
 
+The held-out scenes are split in two (`split_of`): "select" (id % 20 == 9),
+which train.py uses to pick its checkpoint, and "test" (id % 20 == 19), which
+nothing in training ever reads: the test figures carry no selection bias.
+
 Runs the exported ONNX model through ONNX Runtime exactly as shipped (inputs
 edge-padded to multiples of 32, output cropped back) and compares, inside the
 object mask (mask > 0.5 and target valid), against the true rendered shading
@@ -13,7 +17,8 @@ in the decomposition's units:
 
 for (a) the Lambertian input S~ (channel 4 of the input) and (b) the network;
 per sample variant too (a: estimated light, b: edited light, x: object from
-another light). Writes a JSON summary.
+another light), over all held-out samples and over each split. Writes a JSON
+summary.
 
 Usage: eval.py [--model assets/models/reshade.onnx] [--json training/eval_results.json]
 """
@@ -39,6 +44,11 @@ def run(sess, x):
     H, W = -(-h // 32) * 32, -(-w // 32) * 32
     xp = np.pad(x, ((0, 0), (0, H - h), (0, W - w)), mode="edge")[None]
     return sess.run(None, {sess.get_inputs()[0].name: xp.astype(np.float32)})[0][0, :, :h, :w]
+
+
+def split_of(scene_id: int) -> str:
+    """Which half of the held-out scenes: "select" (checkpoint choice) or "test"."""
+    return "select" if scene_id % 20 == 9 else "test"
 
 
 def psnr(mse):
@@ -68,7 +78,9 @@ def main():
         st = decode(t[0])
         sl = decode(x[4])
         sn = decode(run(sess, x)[0])
-        for name in ("all", "variant_" + str(z["variant"])):
+        sp = split_of(int(z["scene"]))
+        var = "variant_" + str(z["variant"])
+        for name in ("all", var, sp, f"{sp}_{var}"):
             g = groups.setdefault(name, {"n": 0, "px": 0, "se_l": 0.0, "se_n": 0.0, "ie_l": 0.0, "ie_n": 0.0,
                                          "psnr_l": [], "psnr_n": [], "scenes": set()})
             g["n"] += 1

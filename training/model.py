@@ -22,8 +22,23 @@ import torch.nn.functional as F
 LEVELS = 5  # 2^5 = 32: inputs must be multiples of 32
 
 
-def conv(ci, co, stride=1):
-    return nn.Sequential(nn.Conv2d(ci, co, 3, stride=stride, padding=1), nn.ReLU(inplace=True))
+def conv(ci, co):
+    return nn.Sequential(nn.Conv2d(ci, co, 3, padding=1), nn.ReLU(inplace=True))
+
+
+class Down(nn.Module):
+    """3x3 stride-2 convolution on an input edge-padded by one pixel at the
+    bottom/right only. Same cost and receptive field as `padding=1`, but the
+    output size is (H+1-3)/2+1 = H/2 exactly, an expression tract's symbolic
+    shape inference simplifies; with `padding=1` it is floor((H-1)/2)+1, which
+    tract cannot prove equal to H/2 and then refuses the skip concatenation."""
+
+    def __init__(self, ci, co):
+        super().__init__()
+        self.conv = nn.Conv2d(ci, co, 3, stride=2, padding=0)
+
+    def forward(self, x):
+        return F.relu(self.conv(F.pad(x, (0, 1, 0, 1), mode="replicate")))
 
 
 class ReshadeNet(nn.Module):
@@ -31,10 +46,20 @@ class ReshadeNet(nn.Module):
         super().__init__()
         w = list(widths)
         # level 0 = 1/2 resolution ... level 4 = 1/32
-        self.enc = nn.ModuleList([nn.Sequential(conv(9, w[0], 2), conv(w[0], w[0]))])
+        self.enc = nn.ModuleList([nn.Sequential(Down(9, w[0]), conv(w[0], w[0]))])
         for i in range(1, LEVELS):
-            self.enc.append(nn.Sequential(conv(w[i - 1], w[i], 2), conv(w[i], w[i])))
+            self.enc.append(nn.Sequential(Down(w[i - 1], w[i]), conv(w[i], w[i])))
         self.mid = conv(w[-1], w[-1])
+        # Global context: the bottleneck's spatial mean, fed back to every
+        # position, and a per-image shading gain (a constant added to the
+        # logit residual multiplies S, since logit(1/(1+S)) = -log S). The
+        # Lambertian input's overall level is what is most often wrong (the
+        # light fit's strength and ambient against the object's true
+        # shading), and a global gain is hard for local convolutions alone.
+        self.glob = nn.Sequential(nn.Conv2d(w[-1], w[-1], 1), nn.ReLU(inplace=True), nn.Conv2d(w[-1], w[-1], 1))
+        self.gain = nn.Conv2d(w[-1], 1, 1)
+        nn.init.zeros_(self.gain.weight)
+        nn.init.zeros_(self.gain.bias)
         self.dec = nn.ModuleList()
         prev = w[-1]
         for i in range(LEVELS - 1):
@@ -54,12 +79,15 @@ class ReshadeNet(nn.Module):
             h = e(h)
             skips.append(h)
         h = self.mid(skips.pop())
+        g = h.mean(dim=(2, 3), keepdim=True)
+        h = h + self.glob(g)
+        gain = self.gain(g)
         for d in self.dec:
             h = F.interpolate(h, scale_factor=2.0, mode="nearest")
             h = d(torch.cat([h, skips.pop()], 1))
         h = F.interpolate(h, scale_factor=2.0, mode="nearest")
         r = self.head(torch.cat([h, x], 1))
-        return torch.sigmoid(logit + r)
+        return torch.sigmoid(logit + r + gain)
 
 
 def param_count(m):

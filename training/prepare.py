@@ -128,7 +128,7 @@ def crop_resample(img, crop, size):
 def harmonize(binary, bg, comp, mask, layers, light=None, timeout=600):
     out = layers.rstrip("/") + "_out.png"
     cmd = [binary, "harmonize", "--bg", bg, "--composite", comp, "--mask", mask, "--out", out,
-           "--layers", layers, "--no-albedo"]
+           "--layers", layers, "--no-albedo", "--reshade", "none"]
     if light is not None:
         d, s, c = light
         cmd += ["--light", ",".join(f"{v:.6f}" for v in d), "--strength", f"{s:.6f}", "--ambient", f"{c:.6f}"]

@@ -12,16 +12,27 @@ gives the net the contact with its surroundings), times the target's valid
 pixels. S^ = 1/x - 1 (x the net's inverse shading), S^ and S capped at 10 in
 the losses.
 
-Augmentation: random 128x128 windows (--crop) (edge-replicated padding where the crop is
+Augmentation: random 160x160 windows (--crop) (edge-replicated padding where the crop is
 smaller) that keep the mask's centre inside, horizontal flips (normals' x
-channel flipped with the image: nx -> -nx, i.e. channel 5 -> 1 - channel 5).
+channel flipped with the image: nx -> -nx, i.e. channel 5 -> 1 - channel 5),
+and an exposure factor f = exp(U(-0.5, 0.5)) applied to every shading in the
+sample alike (A*S~ and S~ of the input, the target S): the decomposition's
+shading units differ from photo to photo, and the refinement should not
+depend on them.
+
+Optimiser: AdamW (weight decay 1e-4), gradient-norm clip 1. Learning rate: cosine decay from --lr to 5% of it over this call's --minutes.
+
+Speed: ~0.2 s per step (batch 12, 160x160) on 2 idle cores. Run it alone:
+with the renderer or a build on the same cores, PyTorch's OpenMP threads
+spin against each other and a step took ~3.6 s (the first model's run).
 
 Checkpoints: training/checkpoints/last.pt every few minutes (model, optimiser,
-step, data seen) and best.pt (lowest ratio of validation shading MSE, net / Lambertian); a new run resumes
-from last.pt. New samples written by prepare.py meanwhile are picked up every
+step, data seen) and best.pt (lowest ratio of validation shading MSE, net /
+Lambertian, on the "select" half of the held-out scenes, id % 20 == 9; the
+"test" half is left to eval.py); a new run resumes from last.pt. New samples written by prepare.py meanwhile are picked up every
 --val-every (100) steps.
 
-Usage: train.py [--minutes 50] [--batch 8] [--lr 1e-3]
+Usage: train.py [--minutes 50] [--batch 12] [--crop 160] [--lr 1e-3]
 """
 
 from __future__ import annotations
@@ -42,6 +53,7 @@ sys.path.insert(0, HERE)
 from model import ReshadeNet, param_count  # noqa: E402
 
 CROP = 160
+EXPOSURE = 0.5  # log-range of the exposure augmentation
 
 
 def load_sample(path):
@@ -53,15 +65,22 @@ def load_sample(path):
     return x, t, a, v
 
 
+def is_select(path):
+    """Held-out samples used for choosing the checkpoint: scene id % 20 == 9
+    (eval.py's "select" split; the "test" half, id % 20 == 19, is never read here)."""
+    return int(os.path.basename(path)[1:6]) % 20 == 9
+
+
 class Data:
-    def __init__(self, folder):
+    def __init__(self, folder, keep=None):
         self.folder = folder
+        self.keep = keep or (lambda _p: True)
         self.items = {}
         self.refresh()
 
     def refresh(self):
         for p in sorted(glob.glob(os.path.join(self.folder, "*.npz"))):
-            if p not in self.items:
+            if p not in self.items and self.keep(p):
                 try:
                     self.items[p] = load_sample(p)
                 except Exception as ex:  # partially written file: next time
@@ -78,12 +97,24 @@ class Data:
                 x, t, a, v = x[:, :, ::-1], t[:, :, ::-1], a[:, :, ::-1], v[:, :, ::-1]
                 x = x.copy()
                 x[5] = 1.0 - x[5]
+            x, t = exposure(x, t, float(np.exp(rng.uniform(-EXPOSURE, EXPOSURE))))
             xs.append(np.ascontiguousarray(x, dtype=np.float32))
             ts.append(np.ascontiguousarray(t, dtype=np.float32))
             als.append(np.ascontiguousarray(a, dtype=np.float32))
             ms.append(np.ascontiguousarray(v))
         return (torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(ts)), torch.from_numpy(np.stack(als)),
                 torch.from_numpy(np.stack(ms)))
+
+
+def exposure(x, t, f):
+    """All shadings of a sample times f: channels 1-3 (A*S~) scale, the inverse
+    shadings x[4] = 1/(1+S~) and t = 1/(1+S) become 1/(1+f S)."""
+    x = x.astype(np.float32)  # a copy
+    t = t.astype(np.float32)
+    x[1:4] *= f
+    x[4] = 1.0 / (1.0 + f * (1.0 / np.maximum(x[4], 1e-4) - 1.0))
+    t = 1.0 / (1.0 + f * (1.0 / np.maximum(t, 1e-4) - 1.0))
+    return x, t
 
 
 def window(rng, x, t, a, v, crop):
@@ -172,20 +203,21 @@ def main():
     ap.add_argument("--data", default=os.path.join(HERE, "data", "samples"))
     ap.add_argument("--ckpt", default=os.path.join(HERE, "checkpoints"))
     ap.add_argument("--minutes", type=float, default=50)
-    ap.add_argument("--batch", type=int, default=8)
-    ap.add_argument("--crop", type=int, default=128, help="training window (multiple of 32)")
+    ap.add_argument("--batch", type=int, default=12)
+    ap.add_argument("--crop", type=int, default=CROP, help="training window (multiple of 32)")
     ap.add_argument("--lr", type=float, default=1e-3)
-    ap.add_argument("--drop-at", type=float, default=0.8, help="fraction of --minutes after which lr *= 0.3")
+    ap.add_argument("--weight-decay", type=float, default=1e-4, help="AdamW's decoupled weight decay")
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--val-every", type=int, default=100)
+    ap.add_argument("--val-every", type=int, default=250)
     ap.add_argument("--max-steps", type=int, default=10 ** 9)
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     os.makedirs(a.ckpt, exist_ok=True)
-    train, val = Data(os.path.join(a.data, "train")), Data(os.path.join(a.data, "val"))
+    train = Data(os.path.join(a.data, "train"))
+    val = Data(os.path.join(a.data, "val"), keep=is_select)
     print(f"train samples {len(train.keys)}, val samples {len(val.keys)}", flush=True)
     net = ReshadeNet()
-    opt = torch.optim.Adam(net.parameters(), lr=a.lr)
+    opt = torch.optim.AdamW(net.parameters(), lr=a.lr, weight_decay=a.weight_decay)
     step, seconds, best = 0, 0.0, float("inf")
     last = os.path.join(a.ckpt, "last.pt")
     if os.path.exists(last):
@@ -211,13 +243,10 @@ def main():
         torch.save(st, path + ".tmp")
         os.replace(path + ".tmp", path)
 
-    dropped = False
     while time.time() - t_start < a.minutes * 60 and step < a.max_steps:
-        if not dropped and time.time() - t_start > a.drop_at * a.minutes * 60:
-            for g in opt.param_groups:
-                g["lr"] = a.lr * 0.3
-            dropped = True
-            print(f"lr -> {a.lr * 0.3:g}", flush=True)
+        frac = (time.time() - t_start) / (a.minutes * 60)
+        for g in opt.param_groups:
+            g["lr"] = a.lr * (0.05 + 0.95 * 0.5 * (1.0 + np.cos(np.pi * min(frac, 1.0))))
         x, t, al, v = train.batch(rng, a.batch, a.crop)
         loss, parts = losses(net, x, t, al, v)
         opt.zero_grad()

@@ -23,7 +23,7 @@ use crate::pipeline::{Options, Stages};
 use super::controls::{controls_ui, ControlAction, ControlsInfo};
 use super::edit::{AlbedoControls, Edit, LightEdit};
 use super::history::History;
-use super::panes::{block_image, rgb_image, Layer, Placement2d, View};
+use super::panes::{block_image, grid_rects, rgb_image, Layer, Placement2d, View};
 use super::project::{absolute, Project, RecentEntry, RecentFiles, RecentKind, PROJECT_VERSION};
 use super::render::{self, AlbedoResult, SrgbLut};
 use super::session::{
@@ -1546,18 +1546,16 @@ impl EditorApp {
             ui.put(area, egui::Spinner::new().size(48.0));
             return;
         };
-        let layers: Vec<(Layer, ERect)> = match self.maximised {
-            Some(l) => vec![(l, area)],
-            None => {
-                let (top, bottom) = area.split_top_bottom_at_fraction(0.5);
-                let (a, b) = top.split_left_right_at_fraction(0.5);
-                let (c, d) = bottom.split_left_right_at_fraction(0.5);
-                Layer::GRID.into_iter().zip([a, b, c, d]).collect()
-            }
-        };
         let size = {
             let [w, h] = scene.display_size();
             Vec2::new(w as f32, h as f32)
+        };
+        let layers: Vec<(Layer, ERect)> = match self.maximised {
+            Some(l) => vec![(l, area)],
+            None => Layer::GRID
+                .into_iter()
+                .zip(grid_rects(area, size))
+                .collect(),
         };
         self.composite_at = None;
         for (layer, rect) in layers {

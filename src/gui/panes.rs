@@ -1,5 +1,6 @@
-//! The image panes: which layers exist, their display encodings, the 2x2
-//! grid with one pane maximisable, and the zoom and pan every pane shares.
+//! The image panes: which layers exist, their display encodings, the
+//! four-pane grid with one pane maximisable, and the zoom and pan every pane
+//! shares.
 
 use eframe::egui::{self, Color32, ColorImage, Pos2, Rect as ERect, Vec2};
 use rayon::prelude::*;
@@ -152,6 +153,34 @@ impl Placement2d {
     }
 }
 
+/// The four grid panes' rectangles in `area`, in [`Layer::GRID`] order.
+///
+/// The grid is 2x2 unless one row or one column of four panes shows the
+/// image at least 5% larger: a portrait photo in a landscape window gets four
+/// side-by-side panes instead of four half-empty ones.
+#[must_use]
+pub fn grid_rects(area: ERect, image: Vec2) -> [ERect; 4] {
+    let (iw, ih) = (image.x.max(1.0), image.y.max(1.0));
+    let scale = |cols: f32, rows: f32| (area.width() / cols / iw).min(area.height() / rows / ih);
+    // Ties keep the 2x2 grid (the paper's interface).
+    let layouts = [(2usize, 2usize), (4, 1), (1, 4)];
+    let mut best = layouts[0];
+    for l in layouts {
+        if scale(l.0 as f32, l.1 as f32) > 1.05 * scale(best.0 as f32, best.1 as f32) {
+            best = l;
+        }
+    }
+    let (cols, rows) = best;
+    let (w, h) = (area.width() / cols as f32, area.height() / rows as f32);
+    std::array::from_fn(|i| {
+        let (c, r) = (i % cols, i / cols);
+        ERect::from_min_size(
+            Pos2::new(area.min.x + c as f32 * w, area.min.y + r as f32 * h),
+            Vec2::new(w, h),
+        )
+    })
+}
+
 impl View {
     /// Where an image of `size` pixels goes in `pane`.
     #[must_use]
@@ -277,6 +306,25 @@ mod tests {
         let at2 = v.place(pane, size);
         assert!((at2.to_image(anchor) - before).length() < 1e-3);
         assert!((v.one_to_one(&at2, 1.0) - 2.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn grid_is_2x2_for_landscape_and_one_row_for_portrait() {
+        let area = ERect::from_min_size(Pos2::new(0.0, 10.0), Vec2::new(1200.0, 700.0));
+        let g = grid_rects(area, Vec2::new(1224.0, 816.0));
+        assert_eq!(g[1].min, Pos2::new(600.0, 10.0));
+        assert_eq!(g[2].min, Pos2::new(0.0, 360.0));
+        let g = grid_rects(area, Vec2::new(600.0, 900.0));
+        assert_eq!(
+            g[3],
+            ERect::from_min_size(Pos2::new(900.0, 10.0), Vec2::new(300.0, 700.0))
+        );
+        // A very wide image in a tall window: one column.
+        let tall = ERect::from_min_size(Pos2::ZERO, Vec2::new(500.0, 1400.0));
+        assert_eq!(
+            grid_rects(tall, Vec2::new(2000.0, 500.0))[1].min,
+            Pos2::new(0.0, 350.0)
+        );
     }
 
     #[test]

@@ -15,8 +15,8 @@ use crate::compose::{paste, Placement};
 use crate::decode::{check_mask, load_mask, load_raster};
 use crate::light::Light;
 use crate::pipeline::{
-    analyse_scene_steps, match_light_scale, object_rect, render_full, Harmonization,
-    ObjectAnalysis, Options, SceneAnalysis, SceneStep, Stages,
+    analyse_object_steps, analyse_scene_steps, match_light_scale, object_rect, render_full,
+    AnalysisStep, Harmonization, ObjectAnalysis, Options, SceneAnalysis, Stages,
 };
 use crate::raster::Raster;
 use crate::resample::{fit_within, resize_plane, resize_rgb};
@@ -169,9 +169,9 @@ pub fn load_scene(
     // Stages 1-3 of the job: decomposition, normals, light fit.
     let analysis = analyse_scene_steps(stages, small, None, |step| -> Result<()> {
         jc.stage(match step {
-            SceneStep::Decomposition => 1,
-            SceneStep::Normals => 2,
-            SceneStep::Light => 3,
+            AnalysisStep::Decomposition => 1,
+            AnalysisStep::Normals | AnalysisStep::Depth => 2,
+            AnalysisStep::Light => 3,
         })?;
         Ok(())
     })?;
@@ -283,6 +283,16 @@ pub fn load_object(
     })
 }
 
+/// The job stage (of [`PLACE_STAGES`] and [`EXPORT_STAGES`], which share
+/// stages 1-3) an object analysis step reports as.
+fn object_stage(step: AnalysisStep) -> usize {
+    match step {
+        AnalysisStep::Decomposition => 1,
+        AnalysisStep::Normals => 2,
+        AnalysisStep::Depth | AnalysisStep::Light => 3,
+    }
+}
+
 /// The placement in display pixels.
 #[must_use]
 pub fn display_placement(p: Placement, scale: f32) -> Placement {
@@ -317,22 +327,9 @@ pub fn analyse_placed(
         .context("the object covers no pixel of the background at this placement")?;
     let image = composite.linear_region(rect, opts.transfer);
     let crop_mask = mask.crop(rect).map(|a| a.clamp(0.0, 1.0));
-    jc.stage(1)?;
-    let intrinsic = stages.intrinsic.decompose(&image)?;
-    jc.stage(2)?;
-    let normals = stages
-        .normals
-        .object_normals(&image, &intrinsic.shading, &crop_mask)?;
-    jc.stage(3)?;
-    let depth = stages.depth.depth(&image, &normals, &crop_mask)?;
-    let analysis = ObjectAnalysis {
-        rect,
-        image,
-        mask: crop_mask,
-        intrinsic,
-        normals,
-        depth,
-    };
+    let analysis = analyse_object_steps(stages, rect, image, crop_mask, |step| -> Result<()> {
+        Ok(jc.stage(object_stage(step))?)
+    })?;
     let estimate = match_light_scale(&scene.analysis.light, &analysis);
     jc.stage(4)?;
     let surround = analysis.mask.map(|a| if a <= 0.0 { 1.0 } else { 0.0 });
@@ -487,23 +484,9 @@ pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
     let (w, h) = fit_within(rect.width, rect.height, req.opts.max_size);
     let image = resize_rgb(&composite.linear_region(rect, t), w, h);
     let crop_mask = resize_plane(&mask.crop(rect), w, h).map(|a| a.clamp(0.0, 1.0));
-    jc.stage(1)?;
-    let intrinsic = req.stages.intrinsic.decompose(&image)?;
-    jc.stage(2)?;
-    let normals = req
-        .stages
-        .normals
-        .object_normals(&image, &intrinsic.shading, &crop_mask)?;
-    jc.stage(3)?;
-    let depth = req.stages.depth.depth(&image, &normals, &crop_mask)?;
-    let object = ObjectAnalysis {
-        rect,
-        image,
-        mask: crop_mask,
-        intrinsic,
-        normals,
-        depth,
-    };
+    let object = analyse_object_steps(&req.stages, rect, image, crop_mask, |step| -> Result<()> {
+        Ok(jc.stage(object_stage(step))?)
+    })?;
     jc.stage(4)?;
     let light: LightEdit = req.edit.light;
     let alb = render::albedo_with_edit(&object, &req.albedo_edit);

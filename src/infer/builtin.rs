@@ -11,9 +11,8 @@
 pub const RESHADE_ONNX: Option<&[u8]> = Some(include_bytes!("../../assets/models/reshade.onnx"));
 
 /// Whether the embedded network is the default re-shader. Not yet: on the
-/// held-out renders it brings the shading MSE to 77% of the Lambertian
-/// input's, short of the 60% target, and it is worse than Lambertian when the
-/// object was lit by another light (assets/models/MODEL_CARD.md). Until a
+/// held-out renders it brings the shading MSE to 73% of the Lambertian
+/// input's, short of the 60% target (assets/models/MODEL_CARD.md). Until a
 /// model meets the target the default stays the honest pass-through.
 pub const RESHADE_BY_DEFAULT: bool = false;
 

@@ -29,7 +29,7 @@
 //!
 //! [models.reshade]
 //! path = "reshade.onnx"
-//! size = 512
+//! size = 384
 //! ```
 //!
 //! Options a slot does not use are accepted and ignored; unknown keys are
@@ -107,7 +107,7 @@ pub struct SlotConfig {
     /// The `.onnx` file; `None` (or `builtin`) for the built-in stage.
     pub path: Option<PathBuf>,
     /// Working long side in pixels (default per slot: intrinsic and normals
-    /// 768, depth 518, albedo 256, reshade 512), at most 4096.
+    /// 768, depth 518, albedo 256, reshade 256), at most 4096.
     pub size: Option<usize>,
     /// H and W are padded to a multiple of this (default 32).
     pub multiple: Option<usize>,

@@ -85,13 +85,21 @@ impl Slot {
     }
 
     /// The default working long side, in pixels, the model runs at.
+    ///
+    /// The re-shader's 256: the shipped model was trained on ~180 px crops
+    /// around objects of ~100 px (`training/`), and the app's crop (object
+    /// plus half its size on each side) at 256 px puts the object at ~128 px,
+    /// the scale it learned; it also keeps a forward near 20 ms on two cores.
+    /// The refinement comes back as a ratio on the full-resolution Lambertian,
+    /// so its detail is kept. A plugged model trained at another scale sets
+    /// `size` in its slot.
     #[must_use]
     pub fn default_size(self) -> usize {
         match self {
             Slot::Intrinsic | Slot::Normals => 768,
             Slot::Depth => 518,
             Slot::Albedo => 256,
-            Slot::Reshade => 512,
+            Slot::Reshade => 256,
         }
     }
 

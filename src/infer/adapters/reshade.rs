@@ -7,7 +7,7 @@
 //! multiples of 32 (edge-replicated padding, cropped back).
 //!
 //! The network runs at a capped working size (long side
-//! [`Runner::size`], 512 by default): the object crop is shrunk, refined,
+//! [`Runner::size`], 256 by default, see [`crate::infer::Slot::default_size`]): the object crop is shrunk, refined,
 //! and the refinement is brought back as the ratio `refined / lambertian`,
 //! upsampled and multiplied onto the full-resolution Lambertian shading, so
 //! the Lambertian's detail survives and the network never sees more pixels
