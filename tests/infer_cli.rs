@@ -36,6 +36,15 @@ fn shipped_reshader() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/models/reshade.onnx")
 }
 
+/// The largest per-channel difference between two 8-bit images, in codes.
+fn max_code_difference(a: &RgbImage, b: &RgbImage) -> i32 {
+    a.pixels()
+        .zip(b.pixels())
+        .flat_map(|(p, q)| (0..3).map(move |c| (i32::from(p.0[c]) - i32::from(q.0[c])).abs()))
+        .max()
+        .unwrap_or(0)
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -115,12 +124,7 @@ fn a_model_in_the_reshade_slot_runs_in_the_pipeline() {
     // The identity network passes the Lambertian shading through: same image (8-bit rounding aside).
     let a = image::open(dir.path().join("plain.png")).unwrap().to_rgb8();
     let b = image::open(dir.path().join("model.png")).unwrap().to_rgb8();
-    let worst = a
-        .pixels()
-        .zip(b.pixels())
-        .flat_map(|(p, q)| (0..3).map(move |c| (i32::from(p.0[c]) - i32::from(q.0[c])).abs()))
-        .max()
-        .unwrap();
+    let worst = max_code_difference(&a, &b);
     assert!(worst <= 1, "worst difference {worst}");
 }
 
@@ -494,11 +498,6 @@ fn the_shipped_reshader_runs_on_both_backends() {
     assert!(ort.status.success(), "{err}");
     assert!(err.contains(name) && !err.contains("warning"), "{err}");
     let c = image::open(dir.path().join("ort.png")).unwrap().to_rgb8();
-    let worst = a
-        .pixels()
-        .zip(c.pixels())
-        .flat_map(|(p, q)| (0..3).map(move |k| (i32::from(p.0[k]) - i32::from(q.0[k])).abs()))
-        .max()
-        .unwrap();
+    let worst = max_code_difference(&a, &c);
     assert!(worst <= 1, "backends differ by {worst} codes");
 }
