@@ -88,10 +88,16 @@ class Data:
         self.keys = sorted(self.items)
         return len(self.keys)
 
-    def batch(self, rng, n, crop=CROP):
+    def batch(self, rng, n, crop=CROP, weights=None):
+        """n random windows; `weights` maps a sample variant (a, b, x) to its
+        relative sampling weight (default: all 1)."""
         xs, ts, als, ms = [], [], [], []
+        p = None
+        if weights:
+            w = np.array([weights.get(os.path.basename(k)[7:8], 1.0) for k in self.keys])
+            p = w / w.sum()
         for _ in range(n):
-            x, t, a, v = self.items[self.keys[rng.integers(len(self.keys))]]
+            x, t, a, v = self.items[self.keys[rng.choice(len(self.keys), p=p)]]
             x, t, a, v = window(rng, x, t, a, v, crop)
             if rng.random() < 0.5:
                 x, t, a, v = x[:, :, ::-1], t[:, :, ::-1], a[:, :, ::-1], v[:, :, ::-1]
@@ -210,6 +216,7 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--val-every", type=int, default=250)
     ap.add_argument("--max-steps", type=int, default=10 ** 9)
+    ap.add_argument("--variant-weights", default="", help="sampling weights per variant, e.g. b=2 (default all 1)")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     os.makedirs(a.ckpt, exist_ok=True)
@@ -230,6 +237,7 @@ def main():
         g["lr"] = a.lr
     print(f"params {param_count(net)}", flush=True)
     rng = np.random.default_rng(step + 12345)
+    weights = {k: float(v) for k, v in (kv.split("=") for kv in a.variant_weights.split(",") if kv)}
     t_start = time.time()
     t_ckpt = time.time()
     hist = []
@@ -247,7 +255,7 @@ def main():
         frac = (time.time() - t_start) / (a.minutes * 60)
         for g in opt.param_groups:
             g["lr"] = a.lr * (0.05 + 0.95 * 0.5 * (1.0 + np.cos(np.pi * min(frac, 1.0))))
-        x, t, al, v = train.batch(rng, a.batch, a.crop)
+        x, t, al, v = train.batch(rng, a.batch, a.crop, weights)
         loss, parts = losses(net, x, t, al, v)
         opt.zero_grad()
         loss.backward()
