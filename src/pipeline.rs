@@ -228,12 +228,20 @@ pub fn analyse_object(
     mask: &Plane,
     opts: &Options,
 ) -> Result<ObjectAnalysis> {
+    let (rect, image, mask) = object_crop(composite, mask, opts)?;
+    analyse_object_linear(stages, rect, image, mask)
+}
+
+/// The object's crop of a composite at working resolution: its rectangle
+/// ([`object_rect`]), the linear RGB crop and the soft mask, both fitted
+/// within `opts.max_size`.
+pub fn object_crop(composite: &Raster, mask: &Plane, opts: &Options) -> Result<(Rect, Rgb, Plane)> {
     let rect = object_rect(mask, opts.margin)
         .ok_or_else(|| Error::Invalid("mask selects no pixel".into()))?;
     let (w, h) = fit_within(rect.width, rect.height, opts.max_size);
     let image = resize_rgb(&composite.linear_region(rect, opts.transfer), w, h);
     let mask = resize_plane(&mask.crop(rect), w, h).map(|a| a.clamp(0.0, 1.0));
-    analyse_object_linear(stages, rect, image, mask)
+    Ok((rect, image, mask))
 }
 
 /// Analyses a working-size crop.

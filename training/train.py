@@ -88,14 +88,22 @@ class Data:
         self.keys = sorted(self.items)
         return len(self.keys)
 
+    def probabilities(self, weights):
+        """Per-sample draw probabilities for `weights` (None: uniform), cached
+        until the sample list or the weights change."""
+        if not weights:
+            return None
+        key = (len(self.keys), tuple(sorted(weights.items())))
+        if getattr(self, "_p_key", None) != key:
+            w = np.array([weights.get(os.path.basename(k)[7:8], 1.0) for k in self.keys])
+            self._p, self._p_key = w / w.sum(), key
+        return self._p
+
     def batch(self, rng, n, crop=CROP, weights=None):
         """n random windows; `weights` maps a sample variant (a, b, x) to its
         relative sampling weight (default: all 1)."""
         xs, ts, als, ms = [], [], [], []
-        p = None
-        if weights:
-            w = np.array([weights.get(os.path.basename(k)[7:8], 1.0) for k in self.keys])
-            p = w / w.sum()
+        p = self.probabilities(weights)
         for _ in range(n):
             x, t, a, v = self.items[self.keys[rng.choice(len(self.keys), p=p)]]
             x, t, a, v = window(rng, x, t, a, v, crop)

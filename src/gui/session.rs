@@ -15,8 +15,8 @@ use crate::compose::{paste, Placement};
 use crate::decode::{check_mask, load_mask, load_raster};
 use crate::light::Light;
 use crate::pipeline::{
-    analyse_object_steps, analyse_scene_steps, match_light_scale, object_rect, render_full,
-    AnalysisStep, Harmonization, ObjectAnalysis, Options, SceneAnalysis, Stages,
+    analyse_object_steps, analyse_scene_steps, match_light_scale, object_crop, object_rect,
+    render_full, AnalysisStep, Harmonization, ObjectAnalysis, Options, SceneAnalysis, Stages,
 };
 use crate::raster::Raster;
 use crate::resample::{fit_within, resize_plane, resize_rgb};
@@ -480,10 +480,8 @@ pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
     ) else {
         bail!("the object lies wholly outside the background: nothing to export");
     };
-    let rect = object_rect(&mask, req.opts.margin).context("the object covers no pixel")?;
-    let (w, h) = fit_within(rect.width, rect.height, req.opts.max_size);
-    let image = resize_rgb(&composite.linear_region(rect, t), w, h);
-    let crop_mask = resize_plane(&mask.crop(rect), w, h).map(|a| a.clamp(0.0, 1.0));
+    let (rect, image, crop_mask) =
+        object_crop(&composite, &mask, &req.opts).context("the object covers no pixel")?;
     let object = analyse_object_steps(&req.stages, rect, image, crop_mask, |step| -> Result<()> {
         Ok(jc.stage(object_stage(step))?)
     })?;
