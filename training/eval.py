@@ -17,7 +17,10 @@ in the decomposition's units:
 
 for (a) the Lambertian input S~ (channel 4 of the input) and (b) the network;
 per sample variant too (a: estimated light, b: edited light, x: object from
-another light), over all held-out samples and over each split. Writes a JSON
+another light), over all held-out samples and over each split, and the mean
+shading inside the mask (Lambertian, network, truth: does the net move the
+level, and toward the truth?). A ten-input model gets light_set = 1 on b
+samples (the light was set), 0 otherwise, as the app gives it. Writes a JSON
 summary.
 
 Usage: eval.py [--model assets/models/reshade.onnx] [--json training/eval_results.json]
@@ -67,6 +70,7 @@ def main():
     so = ort.SessionOptions()
     so.intra_op_num_threads = a.threads
     sess = ort.InferenceSession(a.model, so, providers=["CPUExecutionProvider"])
+    n_in = sess.get_inputs()[0].shape[1]  # 9 (paper) or 10 (+ light_set)
     files = sorted(glob.glob(os.path.join(a.data, "*.npz")))
     groups = {}
     for f in files:
@@ -77,15 +81,21 @@ def main():
             continue
         st = decode(t[0])
         sl = decode(x[4])
+        if n_in == 10:  # the app's nine + light_set (model.py): set for b, the edited light
+            x = np.concatenate([x, np.full_like(x[:1], 1.0 if str(z["variant"]) == "b" else 0.0)])
         sn = decode(run(sess, x)[0])
         sp = split_of(int(z["scene"]))
         var = "variant_" + str(z["variant"])
         for name in ("all", var, sp, f"{sp}_{var}"):
             g = groups.setdefault(name, {"n": 0, "px": 0, "se_l": 0.0, "se_n": 0.0, "ie_l": 0.0, "ie_n": 0.0,
-                                         "psnr_l": [], "psnr_n": [], "scenes": set()})
+                                         "psnr_l": [], "psnr_n": [], "scenes": set(),
+                                         "sum_l": 0.0, "sum_n": 0.0, "sum_t": 0.0})
             g["n"] += 1
             g["scenes"].add(int(z["scene"]))
             g["px"] += int(m.sum())
+            g["sum_l"] += float(sl[m].sum())
+            g["sum_n"] += float(sn[m].sum())
+            g["sum_t"] += float(st[m].sum())
             g["se_l"] += float(((sl - st)[m] ** 2).sum())
             g["se_n"] += float(((sn - st)[m] ** 2).sum())
             il = ((alb * (sl - st)[None])[:, m] ** 2)
@@ -104,6 +114,9 @@ def main():
             "image_psnr_pooled_network": psnr(g["ie_n"] / (3 * g["px"])),
             "image_psnr_mean_lambertian": float(np.mean(g["psnr_l"])),
             "image_psnr_mean_network": float(np.mean(g["psnr_n"])),
+            # Mean shading inside the mask: does the net move the level, and toward the truth?
+            "mean_shading_lambertian": g["sum_l"] / g["px"], "mean_shading_network": g["sum_n"] / g["px"],
+            "mean_shading_truth": g["sum_t"] / g["px"],
         }
     print(json.dumps(out, indent=1))
     if a.json:

@@ -24,7 +24,7 @@ import torch
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from model import ReshadeNet, param_count  # noqa: E402
+from model import IN_CHANNELS, ReshadeNet, param_count  # noqa: E402
 
 
 def load(ckpt):
@@ -35,7 +35,7 @@ def load(ckpt):
 
 
 def export(net, out):
-    x = torch.rand(1, 9, 128, 160)
+    x = torch.rand(1, IN_CHANNELS, 128, 160)
     tmp = out + ".tmp"
     torch.onnx.export(
         net, (x,), tmp, opset_version=17, input_names=["input"], output_names=["inv_shading"],
@@ -49,7 +49,8 @@ def export(net, out):
         dims[2].dim_param = "32*h"
         dims[3].dim_param = "32*w"
     m.producer_name = "relight training/export.py"
-    m.doc_string = ("relight re-shading net: input [1,9,H,W] (mask, A*S~ rgb, 1/(1+S~), (n+1)/2, depth), "
+    m.doc_string = ("relight re-shading net: input [1,10,H,W] (mask, A*S~ rgb, 1/(1+S~), (n+1)/2, depth, "
+                    "light_set: 1 = light set by the user, 0 = estimated), "
                     "output [1,1,H,W] = 1/(1+S); H, W multiples of 32. MIT OR Apache-2.0.")
     onnx.checker.check_model(m)
     onnx.save(m, out)
@@ -65,7 +66,7 @@ def verify(net, out, threads=2, reps=20):
     sess = ort.InferenceSession(out, so, providers=["CPUExecutionProvider"])
     res = {}
     for (w, h) in ((256, 256), (320, 192)):
-        x = np.random.default_rng(0).random((1, 9, h, w), dtype=np.float32)
+        x = np.random.default_rng(0).random((1, IN_CHANNELS, h, w), dtype=np.float32)
         y = sess.run(None, {"input": x})[0]
         with torch.no_grad():
             yt = net(torch.from_numpy(x)).numpy()
@@ -73,7 +74,7 @@ def verify(net, out, threads=2, reps=20):
         assert np.all(y > 0) and np.all(y <= 1), (y.min(), y.max())
         res[f"{w}x{h}"] = {"max_abs_diff_vs_torch": float(np.abs(y - yt).max()), "min": float(y.min()),
                            "max": float(y.max())}
-    x = np.random.default_rng(1).random((1, 9, 256, 256), dtype=np.float32)
+    x = np.random.default_rng(1).random((1, IN_CHANNELS, 256, 256), dtype=np.float32)
     for _ in range(3):
         sess.run(None, {"input": x})
     ts = []

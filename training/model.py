@@ -1,6 +1,11 @@
 """The re-shading network: a compact U-Net that refines the Lambertian shading.
 
-Input [N,9,H,W] (the app's `reshade_input.npy` layout, src/reshade.rs); output
+Input [N,10,H,W]: the app's nine channels (`reshade_input.npy`, src/reshade.rs)
+plus `light_set`, a constant plane: 1 when the light was set by the user (its
+strength and ambient are what the user wants: keep the level), 0 when the app
+estimated it from the background (its level may be wrong: correct it from the
+scene). Without it the two cases look alike to the net and it learnt a
+compromise that served neither (see training/README.md). Output
 [N,1,H,W] inverse shading 1/(1+S) in (0,1). H, W multiples of 32 (five 2x
 downsamplings: 1/2 ... 1/32). The net predicts a residual in logit space on top
 of the input inverse Lambertian shading (channel 4): its last layer starts at
@@ -9,17 +14,19 @@ only has to learn the corrections (cast/attached shadows, occlusion,
 interreflection, light-model errors).
 
 Cost is kept off full resolution (the only full-resolution layers are the
-head, which sees the upsampled features and the raw 9 input channels), so a
+head, which sees the upsampled features and the raw input channels), so a
 256x256 forward is about 1.2 GFLOP.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
 LEVELS = 5  # 2^5 = 32: inputs must be multiples of 32
+IN_CHANNELS = 10  # the app's nine + light_set
 
 
 def conv(ci, co):
@@ -46,7 +53,7 @@ class ReshadeNet(nn.Module):
         super().__init__()
         w = list(widths)
         # level 0 = 1/2 resolution ... level 4 = 1/32
-        self.enc = nn.ModuleList([nn.Sequential(Down(9, w[0]), conv(w[0], w[0]))])
+        self.enc = nn.ModuleList([nn.Sequential(Down(IN_CHANNELS, w[0]), conv(w[0], w[0]))])
         for i in range(1, LEVELS):
             self.enc.append(nn.Sequential(Down(w[i - 1], w[i]), conv(w[i], w[i])))
         self.mid = conv(w[-1], w[-1])
@@ -66,7 +73,7 @@ class ReshadeNet(nn.Module):
             skip = w[LEVELS - 2 - i]
             self.dec.append(conv(prev + skip, dec[i]))
             prev = dec[i]
-        self.head = nn.Sequential(conv(prev + 9, head), nn.Conv2d(head, 1, 1))
+        self.head = nn.Sequential(conv(prev + IN_CHANNELS, head), nn.Conv2d(head, 1, 1))
         nn.init.zeros_(self.head[-1].weight)
         nn.init.zeros_(self.head[-1].bias)
 
@@ -88,6 +95,28 @@ class ReshadeNet(nn.Module):
         h = F.interpolate(h, scale_factor=2.0, mode="nearest")
         r = self.head(torch.cat([h, x], 1))
         return torch.sigmoid(logit + r + gain)
+
+
+def with_light_set(x, light_set):
+    """Appends the constant `light_set` plane to nine-channel input(s) [.., 9, H, W]."""
+    flag = np.full(x.shape[:-3] + (1,) + x.shape[-2:], float(light_set), dtype=x.dtype)
+    return np.concatenate([x, flag], axis=-3)
+
+
+def light_set_of(variant):
+    """Training sample variant -> light_set: only b (the user edited the light) is 1."""
+    return 1.0 if str(variant) == "b" else 0.0
+
+
+def widen_inputs(state, old=9):
+    """A nine-input checkpoint's weights for IN_CHANNELS inputs: zero weights on
+    the new channels, so the widened net computes exactly what the old one did."""
+    state = dict(state)
+    for k in ("enc.0.0.conv.weight", "head.0.0.weight"):
+        w = state[k]
+        extra = torch.zeros(w.shape[0], IN_CHANNELS - old, *w.shape[2:], dtype=w.dtype)
+        state[k] = torch.cat([w, extra], 1)
+    return state
 
 
 def param_count(m):

@@ -3,7 +3,10 @@
 for each, `relight harmonize --layers` (estimated light, no albedo edit), then the
 ONNX model on the layers' nine channels, and a strip: the composite crop, the
 Lambertian-only result A * S~, the re-shaded result A * S_net, and the two
-shadings (/2). Written to training/data/real/<name>.png (not committed: the
+shadings (/2). A ten-input model (+ light_set) runs as the app runs it on
+an estimated light (light_set 0), and once more as if the user had set that
+same light (light_set 1: what the editor shows after the first touch of a
+light control); its result and shading are two more tiles. Written to training/data/real/<name>.png (not committed: the
 photos are not the project's).
 
 Usage: real_examples.py [--model assets/models/reshade.onnx] [--max-size 384]
@@ -57,16 +60,23 @@ def main():
         x, _ = P.reshade_input(layers)
         alb = P.read_exr(os.path.join(layers, "albedo.exr"))[..., :3]
         img = alb * P.read_exr(os.path.join(layers, "shading.exr"))[..., :1]
-        sl, sn = decode(x[4]), decode(run(sess, x)[0])
+        ten = sess.get_inputs()[0].shape[1] == 10
+        flagged = (lambda f: np.concatenate([x, np.full_like(x[:1], f)])) if ten else (lambda f: x)
+        sl, sn = decode(x[4]), decode(run(sess, flagged(0.0))[0])
         mask = x[0][..., None]
         tiles = [img, alb * sl[..., None] * mask + img * (1 - mask), alb * sn[..., None] * mask + img * (1 - mask),
                  np.repeat(sl[..., None] / 2, 3, -1), np.repeat(sn[..., None] / 2, 3, -1)]
+        extra = ""
+        if ten:
+            ss = decode(run(sess, flagged(1.0))[0])
+            tiles += [alb * ss[..., None] * mask + img * (1 - mask), np.repeat(ss[..., None] / 2, 3, -1)]
+            extra = f", with light_set 1: mean S_net {ss[x[0] > 0.5].mean():.3f}"
         strip = np.clip(np.concatenate(tiles, 1), 0, 1).astype(np.float32)
         out = os.path.join(a.out, name + ".png")
         m.Bitmap(strip).convert(m.Bitmap.PixelFormat.RGB, m.Struct.Type.UInt8, True).write(out)
         inside = x[0] > 0.5
         print(f"{name}: {out}  mean S~ in mask {sl[inside].mean():.3f}, mean S_net {sn[inside].mean():.3f}, "
-              f"mean |S_net - S~| {np.abs(sn - sl)[inside].mean():.3f}")
+              f"mean |S_net - S~| {np.abs(sn - sl)[inside].mean():.3f}{extra}")
 
 
 if __name__ == "__main__":

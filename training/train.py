@@ -18,7 +18,9 @@ channel flipped with the image: nx -> -nx, i.e. channel 5 -> 1 - channel 5),
 and an exposure factor f = exp(U(-0.5, 0.5)) applied to every shading in the
 sample alike (A*S~ and S~ of the input, the target S): the decomposition's
 shading units differ from photo to photo, and the refinement should not
-depend on them.
+depend on them. With probability 0.5 (--bg-patch) a random box of the
+background's shading (not near the object) is darkened or brightened by
+0.05-3x, the target unchanged (bg_patch: decomposition errors of photos).
 
 Optimiser: AdamW (weight decay 1e-4), gradient-norm clip 1. Learning rate: cosine decay from --lr to 5% of it over this call's --minutes.
 
@@ -50,15 +52,18 @@ import torch.nn.functional as F
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from model import ReshadeNet, param_count  # noqa: E402
+from model import ReshadeNet, light_set_of, param_count, widen_inputs, with_light_set  # noqa: E402
 
 CROP = 160
 EXPOSURE = 0.5  # log-range of the exposure augmentation
+BG_PATCH = 0.5  # probability of the background-patch augmentation (bg_patch)
 
 
 def load_sample(path):
+    """A sample's input (the app's nine channels + light_set from its variant,
+    model.py), target, albedo and valid mask."""
     z = np.load(path)
-    x = z["input"].astype(np.float16)
+    x = with_light_set(z["input"].astype(np.float16), light_set_of(z["variant"]))
     t = z["target"].astype(np.float16)
     a = z["albedo"].astype(np.float16)
     v = z["valid"].astype(bool)
@@ -72,8 +77,9 @@ def is_select(path):
 
 
 class Data:
-    def __init__(self, folder, keep=None):
+    def __init__(self, folder, keep=None, bg_patch=0.0):
         self.folder = folder
+        self.bg_patch = bg_patch
         self.keep = keep or (lambda _p: True)
         self.items = {}
         self.refresh()
@@ -112,6 +118,8 @@ class Data:
                 x = x.copy()
                 x[5] = 1.0 - x[5]
             x, t = exposure(x, t, float(np.exp(rng.uniform(-EXPOSURE, EXPOSURE))))
+            if rng.random() < self.bg_patch:
+                x = bg_patch(rng, x)
             xs.append(np.ascontiguousarray(x, dtype=np.float32))
             ts.append(np.ascontiguousarray(t, dtype=np.float32))
             als.append(np.ascontiguousarray(a, dtype=np.float32))
@@ -129,6 +137,33 @@ def exposure(x, t, f):
     x[4] = 1.0 / (1.0 + f * (1.0 / np.maximum(x[4], 1e-4) - 1.0))
     t = 1.0 / (1.0 + f * (1.0 / np.maximum(t, 1e-4) - 1.0))
     return x, t
+
+
+def bg_patch(rng, x, keep_out=8):
+    """Darkens or brightens a random box of the background's shading (not
+    within `keep_out` px of the object), A*S~ with it; the target is unchanged.
+
+    The classical decomposition of a photograph leaves dark or bright
+    materials (a black cabinet, a white wall) in the background's shading,
+    far outside what the renders show (their background shading stays within
+    ~0.7-1.5x its median; the shared lamp photo's crop has a fifth at 0.08x),
+    and a net trained without this read such a region as a deep shadow and
+    darkened the object six-fold. The object's true shading does not depend
+    on them."""
+    _, h, w = x.shape
+    x = x.copy()
+    bh, bw = int(rng.integers(h // 4, h + 1)), int(rng.integers(w // 4, w + 1))
+    y0, x0 = int(rng.integers(0, h - bh + 1)), int(rng.integers(0, w - bw + 1))
+    near = F.max_pool2d(torch.from_numpy((x[0] > 0.01).astype(np.float32))[None, None], 2 * keep_out + 1,
+                        stride=1, padding=keep_out)[0, 0].numpy() > 0
+    box = np.zeros((h, w), bool)
+    box[y0:y0 + bh, x0:x0 + bw] = True
+    box &= ~near
+    f = float(np.exp(rng.uniform(np.log(0.05), np.log(3.0))))
+    s = 1.0 / np.maximum(x[4], 1e-4) - 1.0
+    x[4] = np.where(box, 1.0 / (1.0 + f * s), x[4])
+    x[1:4] = np.where(box, x[1:4] * f, x[1:4])
+    return x
 
 
 def window(rng, x, t, a, v, crop):
@@ -224,11 +259,15 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--val-every", type=int, default=250)
     ap.add_argument("--max-steps", type=int, default=10 ** 9)
+    ap.add_argument("--init", default="", help="start a new run from this checkpoint's weights "
+                    "(a nine-input checkpoint is widened with zero weights on light_set)")
+    ap.add_argument("--bg-patch", type=float, default=BG_PATCH, help="probability of the background-patch "
+                    "augmentation (bg_patch; 0 turns it off)")
     ap.add_argument("--variant-weights", default="", help="sampling weights per variant, e.g. b=2 (default all 1)")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     os.makedirs(a.ckpt, exist_ok=True)
-    train = Data(os.path.join(a.data, "train"))
+    train = Data(os.path.join(a.data, "train"), bg_patch=a.bg_patch)
     val = Data(os.path.join(a.data, "val"), keep=is_select)
     print(f"train samples {len(train.keys)}, val samples {len(val.keys)}", flush=True)
     net = ReshadeNet()
@@ -241,6 +280,12 @@ def main():
         opt.load_state_dict(st["opt"])
         step, seconds, best = st["step"], st["seconds"], st.get("best", best)
         print(f"resumed at step {step} ({seconds / 60:.1f} min trained), best val {best:.5f}", flush=True)
+    elif a.init:
+        state = torch.load(a.init, map_location="cpu", weights_only=False)["model"]
+        if state["enc.0.0.conv.weight"].shape[1] != net.enc[0][0].conv.weight.shape[1]:
+            state = widen_inputs(state, state["enc.0.0.conv.weight"].shape[1])
+        net.load_state_dict(state)
+        print(f"initialised from {a.init}", flush=True)
     for g in opt.param_groups:
         g["lr"] = a.lr
     print(f"params {param_count(net)}", flush=True)
