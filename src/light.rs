@@ -80,6 +80,22 @@ pub struct LightJson {
     pub ambient: f32,
 }
 
+/// Where the light the object is relit under came from. The re-shading
+/// network treats the two differently: an estimate's strength and ambient may
+/// be off (the network corrects the object's shading level from the scene),
+/// a light the user set is kept at the level the user chose (the network only
+/// adds shadows, occlusion and interreflection).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LightOrigin {
+    /// Fitted to the background by the app.
+    #[default]
+    Estimated,
+    /// Set or edited by the user (`--light`, `--strength`, `--ambient`, the
+    /// editor's light controls).
+    Set,
+}
+
 /// A fitted light and how well it explains the shading.
 #[derive(Clone, Copy, Debug)]
 pub struct LightFit {

@@ -17,7 +17,7 @@ use crate::error::{Error, Result};
 use crate::export;
 use crate::harmonize::{apply_edit_image, estimate_edit, AlbedoEdit};
 use crate::intrinsic::{Intrinsic, IntrinsicEstimator, RetinexDecomposer};
-use crate::light::{fit_light, valid_pixels, Light, LightFit};
+use crate::light::{fit_light, valid_pixels, Light, LightFit, LightOrigin};
 use crate::normals::{ClassicalNormals, NormalsEstimator};
 use crate::output::{apply_change, change_ratio, ObjectChange};
 use crate::raster::Raster;
@@ -315,11 +315,13 @@ pub struct Relit {
     pub ratio: Rgb,
 }
 
-/// Relights an analysed object under `light` with the albedo edit `albedo`.
+/// Relights an analysed object under `light` (estimated or set by the user,
+/// `origin`, which the re-shading network is told) with the albedo edit `albedo`.
 pub fn relight(
     stages: &Stages,
     object: &ObjectAnalysis,
     light: &Light,
+    origin: LightOrigin,
     albedo: AlbedoMode,
 ) -> Result<Relit> {
     let a = &object.intrinsic.albedo;
@@ -332,6 +334,7 @@ pub fn relight(
         lambertian: &lambertian,
         normals: &object.normals,
         depth: &object.depth,
+        origin,
     };
     let refined = stages.reshader.reshade(&input)?;
     if (refined.width, refined.height) != (lambertian.width, lambertian.height) {
@@ -430,6 +433,17 @@ pub struct LightOverride {
 }
 
 impl LightOverride {
+    /// Where a light with these overrides comes from: any override makes it
+    /// the user's ([`LightOrigin::Set`]; the network then keeps its level).
+    #[must_use]
+    pub fn origin(&self) -> LightOrigin {
+        if self.direction.is_none() && self.strength.is_none() && self.ambient.is_none() {
+            LightOrigin::Estimated
+        } else {
+            LightOrigin::Set
+        }
+    }
+
     /// `light` with the overridden parts replaced.
     #[must_use]
     pub fn apply(&self, mut light: Light) -> Light {
@@ -456,6 +470,8 @@ pub struct Harmonization {
     /// The light actually used: the estimate in the composite's shading units
     /// ([`match_light_scale`]) with the overrides applied.
     pub light: Light,
+    /// Estimated, or set by the user (any override).
+    pub light_origin: LightOrigin,
 }
 
 /// The whole pipeline: light from `background`, object from `composite` and
@@ -472,7 +488,8 @@ pub fn harmonize(
     let scene = analyse_scene(stages, background, opts)?;
     let object = analyse_object(stages, composite, mask, opts)?;
     let light = light_override.apply(match_light_scale(&scene.light, &object));
-    let relit = relight(stages, &object, &light, albedo)?;
+    let light_origin = light_override.origin();
+    let relit = relight(stages, &object, &light, light_origin, albedo)?;
     let composite = render_full(composite, mask, &object, &relit, opts.transfer);
     Ok(Harmonization {
         composite,
@@ -480,6 +497,7 @@ pub fn harmonize(
         object,
         relit,
         light,
+        light_origin,
     })
 }
 
@@ -521,6 +539,8 @@ struct LayersInfo<'a> {
     /// Size of the background layers.
     background_size: [usize; 2],
     light: crate::light::LightJson,
+    /// `estimated` or `set` (the re-shading network's `light_set` channel).
+    light_origin: LightOrigin,
     fit_rms: Option<f32>,
     fit_valid_pixels: Option<usize>,
     albedo_edit: AlbedoEdit,
@@ -534,8 +554,10 @@ impl Harmonization {
     /// background's `bg_albedo`, `bg_shading`, `bg_normals`, `bg_valid`, as
     /// 16-bit PNG (colour and shading sRGB-encoded, normals `(n+1)/2`, depth and
     /// mask linear), albedo and shading also as linear EXR, the re-shading
-    /// network's encoded input `reshade_input.npy` (`[1, 9, H, W]`, see
-    /// [`crate::reshade::encode_input`]), and `light.json` and `layers.json`.
+    /// network's encoded input `reshade_input.npy` (`[1, 9, H, W]`, the paper's
+    /// nine channels, see [`crate::reshade::encode_input`]; a ten-input model
+    /// adds `layers.json`'s `light_origin` as its last channel), and
+    /// `light.json` and `layers.json`.
     pub fn write_layers(&self, dir: &Path, stages: &Stages) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| Error::Write {
             path: dir.to_owned(),
@@ -571,6 +593,7 @@ impl Harmonization {
             lambertian: &r.lambertian,
             normals: &o.normals,
             depth: &o.depth,
+            origin: self.light_origin,
         };
         export::save_npy(
             &crate::reshade::encode_input(&input),
@@ -583,6 +606,7 @@ impl Harmonization {
             working_size: [o.image.width, o.image.height],
             background_size: [s.image.width, s.image.height],
             light: self.light.to_json(),
+            light_origin: self.light_origin,
             fit_rms: s.fit.map(|f| f.rms),
             fit_valid_pixels: s.fit.map(|f| f.valid_pixels),
             albedo_edit: r.edit,
@@ -655,6 +679,17 @@ mod tests {
         };
         assert_eq!(o.apply(est).direction, Vec3::new(0.0, 0.0, 0.7));
         assert_eq!(LightOverride::default().apply(est), est);
+        assert_eq!(
+            o.origin(),
+            LightOrigin::Set,
+            "any override is the user's light"
+        );
+        let ambient_only = LightOverride {
+            ambient: Some(0.3),
+            ..Default::default()
+        };
+        assert_eq!(ambient_only.origin(), LightOrigin::Set);
+        assert_eq!(LightOverride::default().origin(), LightOrigin::Estimated);
     }
 
     #[test]

@@ -1,8 +1,11 @@
 //! The re-shading stage (paper section 4.2): refines the composite's Lambertian
-//! shading into realistic shading. Its inputs are the paper's nine channels.
+//! shading into realistic shading. Its inputs are the paper's nine channels,
+//! plus, for models that take it, a tenth: whether the light was set by the
+//! user ([`LIGHT_SET_CHANNEL`]).
 
 use crate::buffer::{Normals, Plane, Rgb};
 use crate::error::Result;
+use crate::light::LightOrigin;
 
 /// The nine input channels of the paper's re-shading network, at working resolution.
 #[derive(Clone, Copy, Debug)]
@@ -17,6 +20,8 @@ pub struct ReshadeInput<'a> {
     pub normals: &'a Normals,
     /// Relative depth in [0,1], larger = closer.
     pub depth: &'a Plane,
+    /// Whether the light was estimated or set by the user (the tenth channel).
+    pub origin: LightOrigin,
 }
 
 /// Channel order of the re-shading network's input tensor (the `reshade`
@@ -32,6 +37,17 @@ pub const INPUT_CHANNELS: [&str; 9] = [
     "nz",
     "depth",
 ];
+
+/// The optional tenth input channel: a constant plane, 1 when the light was
+/// set by the user ([`LightOrigin::Set`]), 0 when the app estimated it.
+///
+/// An extension of the paper's contract, not in it: with only the nine
+/// channels a network cannot tell a light whose level it should correct (an
+/// estimate) from one whose level it must keep (the user's), and the
+/// project's own model, trained on both, settled on a compromise that served
+/// neither (`training/README.md`). Models with nine inputs (the paper's,
+/// converted) still fit the slot; models with ten get this channel.
+pub const LIGHT_SET_CHANNEL: &str = "light_set";
 
 /// Encodes the nine channels as the network sees them: planar `f32`
 /// `[9, H, W]` (NCHW without the batch axis), in [`INPUT_CHANNELS`] order:
@@ -59,6 +75,22 @@ pub fn encode_input(input: &ReshadeInput<'_>) -> Vec<f32> {
         }
         inv[i] = 1.0 / (1.0 + input.lambertian.data[i].max(0.0));
         depth[i] = input.depth.data[i].clamp(0.0, 1.0);
+    }
+    out
+}
+
+/// [`encode_input`] followed by the [`LIGHT_SET_CHANNEL`] plane when
+/// `channels` is 10: the tensor for a model with that many inputs.
+#[must_use]
+pub fn encode_input_channels(input: &ReshadeInput<'_>, channels: usize) -> Vec<f32> {
+    let mut out = encode_input(input);
+    if channels > INPUT_CHANNELS.len() {
+        let set = match input.origin {
+            LightOrigin::Estimated => 0.0,
+            LightOrigin::Set => 1.0,
+        };
+        let n = input.mask.width * input.mask.height;
+        out.resize(out.len() + n, set);
     }
     out
 }
@@ -112,6 +144,7 @@ mod tests {
             lambertian: &lambertian,
             normals: &normals,
             depth: &depth,
+            origin: LightOrigin::Set,
         });
         let expect = [1.0, 0.2, 0.4, 0.6, 0.5, 0.5, 0.5, 1.0, 0.25];
         for (c, e) in expect.iter().enumerate() {
@@ -122,6 +155,22 @@ mod tests {
                 INPUT_CHANNELS[c]
             );
         }
+        let input = ReshadeInput {
+            mask: &mask,
+            rgb: &rgb,
+            lambertian: &lambertian,
+            normals: &normals,
+            depth: &depth,
+            origin: LightOrigin::Set,
+        };
+        assert_eq!(encode_input_channels(&input, 9), t, "nine: the paper's");
+        let ten = encode_input_channels(&input, 10);
+        assert_eq!((&ten[..18], &ten[18..]), (&t[..], &[1.0, 1.0][..]));
+        let estimated = ReshadeInput {
+            origin: LightOrigin::Estimated,
+            ..input
+        };
+        assert_eq!(&encode_input_channels(&estimated, 10)[18..], &[0.0, 0.0]);
         assert!((decode_inverse_shading(0.5) - 1.0).abs() < 1e-6);
         assert!(
             decode_inverse_shading(f32::NAN).is_nan(),

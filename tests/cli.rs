@@ -145,6 +145,10 @@ fn harmonize_writes_output_light_and_layers() {
     assert!(
         json["direction"].is_array() && json["strength"].is_number() && json["ambient"].is_number()
     );
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(layers.join("layers.json")).unwrap())
+            .unwrap();
+    assert_eq!(info["light_origin"], "estimated", "no --light given");
 }
 
 #[test]

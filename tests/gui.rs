@@ -13,6 +13,7 @@ use egui_kittest::Harness;
 use relight::gui::edit::LightEdit;
 use relight::gui::light_sphere::{light_sphere_ui, LABEL as SPHERE};
 use relight::gui::{EditorApp, EditorConfig};
+use relight::light::LightOrigin;
 
 fn config() -> EditorConfig {
     EditorConfig {
@@ -77,6 +78,7 @@ fn drag(h: &mut Harness<'static, EditorApp>, from: Pos2, to: Pos2, steps: usize)
 fn dragging_on_the_sphere_sets_the_light_and_undo_restores_it() {
     let mut h = demo_harness();
     let before = h.state().edit.light;
+    assert_eq!(h.state().light_origin(), LightOrigin::Estimated);
     let previews = h.state().stats.preview_times.len();
     let rect = h.get_by_label(SPHERE).rect();
     let c = rect.center();
@@ -89,6 +91,9 @@ fn dragging_on_the_sphere_sets_the_light_and_undo_restores_it() {
     assert!(after.direction[1] > 0.3, "{:?}", after.direction);
     assert!(after.direction[2] >= 0.0);
     assert_eq!(after.strength, before.strength);
+    // The network is now told the light is the user's (its level is kept).
+    assert_eq!(h.state().light_origin(), LightOrigin::Set);
+    assert!(h.query_by_label("set by you").is_some());
     // Every drag frame updated the live preview.
     assert!(h.state().stats.preview_times.len() >= previews + 3);
 
@@ -96,6 +101,11 @@ fn dragging_on_the_sphere_sets_the_light_and_undo_restores_it() {
     h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
     settle(&mut h);
     assert_eq!(h.state().edit.light, before);
+    assert_eq!(
+        h.state().light_origin(),
+        LightOrigin::Estimated,
+        "undone to the estimate"
+    );
     h.key_press_modifiers(Modifiers::COMMAND.plus(Modifiers::SHIFT), Key::Z);
     settle(&mut h);
     assert_eq!(h.state().edit.light, after);
@@ -126,6 +136,7 @@ fn sliders_change_ambient_and_strength() {
     settle(&mut h);
     let est = h.state().estimate().unwrap();
     assert_eq!(h.state().edit.light.ambient, est.ambient);
+    assert_eq!(h.state().light_origin(), LightOrigin::Estimated);
 }
 
 #[test]

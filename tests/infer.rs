@@ -21,6 +21,7 @@ use relight::infer::fallback::{Fallback, Warnings};
 use relight::infer::tiling::Planar;
 use relight::infer::{backend, build_stages, BackendChoice, BackendKind, Model, Slot};
 use relight::intrinsic::IntrinsicEstimator;
+use relight::light::LightOrigin;
 use relight::normals::NormalsEstimator;
 use relight::pipeline::AlbedoHarmonizer;
 use relight::reshade::{NoReshade, ReshadeInput, Reshader};
@@ -76,6 +77,7 @@ impl Scene {
             lambertian: &self.lambertian,
             normals: &self.normals,
             depth: &self.depth,
+            origin: LightOrigin::Estimated,
         }
     }
 }
@@ -94,6 +96,29 @@ fn reshade_affine_gives_the_predicted_shading() {
         let x = 0.5 / (1.0 + s) + 0.25;
         let expect = 1.0 / x - 1.0;
         assert!((o - expect).abs() < 1e-4, "{o} vs {expect}");
+    }
+}
+
+#[test]
+fn a_ten_input_reshader_is_told_where_the_light_came_from() {
+    let r = OnnxReshader::new(runner(
+        Slot::Reshade,
+        "reshade_light_set.onnx",
+        &SlotConfig::default(),
+    ));
+    let sc = scene(50, 30);
+    for (origin, flag) in [(LightOrigin::Estimated, 0.0), (LightOrigin::Set, 1.0)] {
+        let out = r
+            .reshade(&ReshadeInput {
+                origin,
+                ..sc.input()
+            })
+            .unwrap();
+        for (o, s) in out.data.iter().zip(&sc.lambertian.data) {
+            let x = 0.5 / (1.0 + s) + 0.2 * flag + 0.1;
+            let expect = 1.0 / x - 1.0;
+            assert!((o - expect).abs() < 1e-4, "{origin:?}: {o} vs {expect}");
+        }
     }
 }
 
@@ -251,7 +276,7 @@ fn wrong_channels_name_the_file_and_the_contract() {
     .to_string();
     assert!(e.contains("wrong_channels.onnx"), "{e}");
     assert!(
-        e.contains("[1, 3, ?, ?]") && e.contains("[1, 9, H, W]"),
+        e.contains("[1, 3, ?, ?]") && e.contains("[1, 9 or 10, H, W]"),
         "{e}"
     );
 }
@@ -355,10 +380,13 @@ fn build_stages_uses_models_and_falls_back_on_bad_ones() {
     let slots = &setup.slots;
     assert!(slots[4].model.is_some() && slots[4].error.is_none());
     assert!(slots[2].model.is_some() && slots[2].error.is_some());
-    // Defaults: no model, no backend needed, no warnings.
+    // Defaults: no warnings; no model but the shipped re-shader (when it is the default).
     let plain = build_stages(&Config::default(), None);
     assert!(plain.warnings.snapshot().is_empty());
-    assert!(plain.slots.iter().all(|s| s.model_source.is_none()));
+    for s in &plain.slots {
+        let shipped = s.slot == Slot::Reshade && relight::infer::builtin::RESHADE_BY_DEFAULT;
+        assert_eq!(s.model_source.is_some(), shipped, "{:?}", s.slot);
+    }
 }
 
 #[test]

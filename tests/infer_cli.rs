@@ -31,6 +31,9 @@ fn fixture(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// Input channels of the shipped re-shading model (nine + `light_set`).
+const SHIPPED_INPUTS: usize = 10;
+
 /// The shipped re-shading model (`assets/models/reshade.onnx`).
 fn shipped_reshader() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/models/reshade.onnx")
@@ -106,7 +109,7 @@ fn harmonize_with(dir: &Path, global: &[&str], after: &[&str], out: &str) -> Out
 fn a_model_in_the_reshade_slot_runs_in_the_pipeline() {
     let dir = tempfile::tempdir().unwrap();
     let model = fixture("reshade_identity.onnx");
-    let plain = harmonize(dir.path(), &[], "plain.png");
+    let plain = harmonize_with(dir.path(), &[], &["--reshade", "none"], "plain.png");
     assert!(plain.status.success(), "{}", stderr(&plain));
     let m = format!("reshade={}", s(&model));
     let with = harmonize(
@@ -137,7 +140,7 @@ fn bad_models_fall_back_with_a_warning_and_the_job_succeeds() {
     let nan = fixture("reshade_nan.onnx");
     let cases = [
         (format!("reshade={}", s(&corrupt)), "corrupt.onnx"),
-        (format!("reshade={}", s(&wrong)), "[1, 9, H, W]"),
+        (format!("reshade={}", s(&wrong)), "[1, 9 or 10, H, W]"),
         (format!("reshade={}", s(&nan)), "NaN"),
         (format!("normals={}", s(dir.path())), "folder"),
         (
@@ -219,9 +222,15 @@ fn models_lists_slots_contracts_and_benchmarks() {
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
     assert!(out.contains("backend: tract"), "{out}");
-    for slot in ["intrinsic", "normals", "depth", "albedo", "reshade"] {
+    for slot in ["intrinsic", "normals", "depth", "albedo"] {
         assert!(out.contains(&format!("{slot}: built-in")), "{slot}: {out}");
     }
+    let reshade = if relight::infer::builtin::RESHADE_BY_DEFAULT {
+        format!("reshade: model {}", relight::infer::builtin::RESHADE_NAME)
+    } else {
+        "reshade: built-in".to_owned()
+    };
+    assert!(out.contains(&reshade), "{out}");
     let m = format!("reshade={}", s(&fixture("reshade_conv.onnx")));
     let o = relight(&[
         "--backend",
@@ -305,12 +314,13 @@ fn both_backends_agree_on_every_fixture() {
         ("reshade_affine.onnx", 9),
         ("reshade_identity.onnx", 9),
         ("reshade_conv.onnx", 9),
+        ("reshade_light_set.onnx", 10),
         ("normals_opencv.onnx", 3),
         ("intrinsic_half.onnx", 3),
         ("depth_mean.onnx", 3),
         ("albedo_params.onnx", 4),
         ("wrong_channels.onnx", 3),
-        ("reshade.onnx (shipped)", 9),
+        ("reshade.onnx (shipped)", SHIPPED_INPUTS),
     ];
     let have_ort = onnxruntime_available("both_backends_agree_on_every_fixture");
     for (name, c) in cases {
@@ -500,4 +510,55 @@ fn the_shipped_reshader_runs_on_both_backends() {
     let c = image::open(dir.path().join("ort.png")).unwrap().to_rgb8();
     let worst = max_code_difference(&a, &c);
     assert!(worst <= 1, "backends differ by {worst} codes");
+}
+
+#[test]
+fn the_shipped_reshader_is_told_when_the_user_set_the_light() {
+    // The estimated light, then the very same light given by hand: the
+    // Lambertian shading is the same, only the network's light_set differs.
+    let dir = tempfile::tempdir().unwrap();
+    let light_json = dir.path().join("light.json");
+    let estimated = harmonize_with(
+        dir.path(),
+        &["--backend", "tract"],
+        &["--reshade", "builtin", "--light-json", s(&light_json)],
+        "estimated.png",
+    );
+    assert!(estimated.status.success(), "{}", stderr(&estimated));
+    let l: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&light_json).unwrap()).unwrap();
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    let strength = f(&l["strength"]);
+    let d = &l["direction"];
+    let vector = format!(
+        "{},{},{}",
+        f(&d[0]) * strength,
+        f(&d[1]) * strength,
+        f(&d[2]) * strength
+    );
+    let ambient = f(&l["ambient"]).to_string();
+    let given = ["--light", vector.as_str(), "--ambient", ambient.as_str()];
+    let run = |reshade: &str, out: &str| {
+        let mut after = vec!["--reshade", reshade];
+        after.extend(given);
+        let o = harmonize_with(dir.path(), &["--backend", "tract"], &after, out);
+        assert!(o.status.success(), "{}", stderr(&o));
+        image::open(dir.path().join(out)).unwrap().to_rgb8()
+    };
+    let image = |name: &str| image::open(dir.path().join(name)).unwrap().to_rgb8();
+    // Without the network, giving the estimate by hand changes nothing.
+    let none = harmonize_with(
+        dir.path(),
+        &["--backend", "tract"],
+        &["--reshade", "none"],
+        "none.png",
+    );
+    assert!(none.status.success(), "{}", stderr(&none));
+    assert!(max_code_difference(&image("none.png"), &run("none", "none_set.png")) <= 1);
+    // With it, the user's light is refined differently from the estimate.
+    let set = run("builtin", "set.png");
+    assert!(
+        max_code_difference(&image("estimated.png"), &set) > 1,
+        "light_set did not reach the shipped network"
+    );
 }

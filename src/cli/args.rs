@@ -66,10 +66,10 @@ pub struct CommonArgs {
 /// Which re-shading stage refines the object's Lambertian shading.
 #[derive(Debug, Args, Clone)]
 pub struct ReshadeArgs {
-    /// Re-shading: `none` (Lambertian shading passed through; the default, as
-    /// the shipped network does not yet meet its quality target, see
-    /// assets/models/MODEL_CARD.md), `builtin` (that network), or an .onnx
-    /// file following the reshade contract. Same as --model reshade=....
+    /// Re-shading: `builtin` (the shipped network, the default, see
+    /// assets/models/MODEL_CARD.md), `none` (Lambertian shading passed
+    /// through), or an .onnx file following the reshade contract. Same as
+    /// --model reshade=....
     #[arg(long, value_name = "builtin|none|PATH")]
     pub reshade: Option<PathBuf>,
 }

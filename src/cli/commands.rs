@@ -305,7 +305,7 @@ fn report(h: &Harmonization, stages: &Stages, decode_s: f64, run_s: f64, total_s
     let l = h.light.to_json();
     eprintln!("stages: {stages:?}");
     eprintln!(
-        "light: direction [{:.3}, {:.3}, {:.3}] strength {:.3} ambient {:.3}{}",
+        "light: direction [{:.3}, {:.3}, {:.3}] strength {:.3} ambient {:.3}{}, {}",
         l.direction[0],
         l.direction[1],
         l.direction[2],
@@ -316,7 +316,11 @@ fn report(h: &Harmonization, stages: &Stages, decode_s: f64, run_s: f64, total_s
             .map_or(String::from(" (default: fit failed)"), |f| format!(
                 " (fit over {} px, rms {:.4})",
                 f.valid_pixels, f.rms
-            ))
+            )),
+        match h.light_origin {
+            relight::light::LightOrigin::Estimated => "estimated",
+            relight::light::LightOrigin::Set => "set by --light/--strength/--ambient",
+        }
     );
     eprintln!("albedo edit: {:?}", h.relit.edit);
     eprintln!(

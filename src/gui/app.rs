@@ -18,6 +18,7 @@ use eframe::egui::{
 
 use crate::buffer::{Plane, Rect};
 use crate::compose::Placement;
+use crate::light::LightOrigin;
 use crate::pipeline::{Options, Stages};
 
 use super::controls::{controls_ui, ControlAction, ControlsInfo};
@@ -128,7 +129,7 @@ pub struct EditorApp {
     requested_placement: Option<Placement>,
     next_object_id: u64,
     reshade: ReshadeWorker,
-    last_request: Option<(u64, LightEdit, AlbedoControls, bool)>,
+    last_request: Option<(u64, LightEdit, LightOrigin, AlbedoControls, bool)>,
     albedo: Option<(u64, u64, Arc<AlbedoResult>)>,
     albedo_gen: u64,
     refined: Option<(u64, LightEdit, bool, u64, Arc<Plane>)>,
@@ -143,6 +144,8 @@ pub struct EditorApp {
     recent: RecentFiles,
     export_ui: ExportUi,
     light_from_estimate: bool,
+    /// The light as last taken from an estimate (None: from a project, the user's).
+    estimated_light: Option<LightEdit>,
     /// How many of the next input loads keep the current placement (project: 2, mask: 1).
     keep_placement: u8,
     /// The next background load comes from a project (keep its light).
@@ -244,6 +247,7 @@ impl EditorApp {
                 layers_dir: "layers".into(),
             },
             light_from_estimate: true,
+            estimated_light: None,
             keep_placement: 0,
             from_project: false,
             lut: SrgbLut::default(),
@@ -287,7 +291,13 @@ impl EditorApp {
 
     fn reshade_pending(&self) -> bool {
         let Some(p) = &self.placed else { return false };
-        let key = (p.id, self.edit.light, self.edit.albedo, self.edit.reshading);
+        let key = (
+            p.id,
+            self.edit.light,
+            self.light_origin(),
+            self.edit.albedo,
+            self.edit.reshading,
+        );
         self.last_request != Some(key)
             || self.refined.as_ref().map(|r| r.3) != Some(self.reshade.latest())
     }
@@ -422,6 +432,7 @@ impl EditorApp {
                 self.history.reset(self.edit);
                 self.keep_placement = 2;
                 self.light_from_estimate = false;
+                self.estimated_light = None;
                 self.from_project = true;
                 let bg = p
                     .background
@@ -512,6 +523,7 @@ impl EditorApp {
             scene,
             object,
             edit: self.edit,
+            light_origin: self.light_origin(),
             albedo_edit,
             stages: self.config.stages.clone(),
             opts: self.config.options,
@@ -548,6 +560,28 @@ impl EditorApp {
                 ambient_color: [1.0; 3],
                 ..e
             };
+            self.estimated_light = Some(self.edit.light);
+        }
+    }
+
+    /// Whether the re-shading network is told the light is the estimate
+    /// (its level may be corrected) or the user's (its level is kept): the
+    /// user's once its direction, strength or ambient differ from the value
+    /// last taken from an estimate (moving the object keeps it an estimate;
+    /// undo or "Reset light" make it one again; colours do not count, they
+    /// tint the result outside the network). A project's light is the user's.
+    #[must_use]
+    pub fn light_origin(&self) -> LightOrigin {
+        let l = &self.edit.light;
+        match &self.estimated_light {
+            Some(e)
+                if e.direction == l.direction
+                    && e.strength == l.strength
+                    && e.ambient == l.ambient =>
+            {
+                LightOrigin::Estimated
+            }
+            _ => LightOrigin::Set,
         }
     }
 
@@ -769,6 +803,7 @@ impl EditorApp {
                 ambient_color: colours.1,
                 ..LightEdit::from_light(&placed.estimate)
             };
+            self.estimated_light = Some(self.edit.light);
             self.history.rebase(self.edit);
         }
         self.placed = Some(Placed {
@@ -815,7 +850,14 @@ impl EditorApp {
     /// Sends the re-shading worker the current edit when it changed.
     fn schedule_reshade(&mut self) {
         let Some(p) = &self.placed else { return };
-        let key = (p.id, self.edit.light, self.edit.albedo, self.edit.reshading);
+        let origin = self.light_origin();
+        let key = (
+            p.id,
+            self.edit.light,
+            origin,
+            self.edit.albedo,
+            self.edit.reshading,
+        );
         if self.last_request == Some(key) {
             return;
         }
@@ -828,6 +870,7 @@ impl EditorApp {
             object_id: id,
             object,
             light,
+            origin,
             albedo,
             reshading,
         });
@@ -1724,6 +1767,7 @@ impl EditorApp {
             albedo_estimate: self.albedo.as_ref().map(|a| a.2.estimate),
             has_object: self.object.is_some(),
             reshader: self.config.stages.reshader.name().to_owned(),
+            light_origin: self.light_origin(),
         };
         let mut edit = self.edit;
         let (actions, sphere) = egui::Panel::right("relight-controls")

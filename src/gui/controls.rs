@@ -21,6 +21,8 @@ pub struct ControlsInfo {
     pub has_object: bool,
     /// Name of the re-shading stage.
     pub reshader: String,
+    /// Whether the light is still the estimate or the user's (see `App::light_origin`).
+    pub light_origin: crate::light::LightOrigin,
 }
 
 /// Buttons the app acts on.
@@ -80,14 +82,24 @@ pub fn controls_ui(
     .on_hover_text("Ambient term c in shading units.");
     labelled_color(ui, "Light colour", &mut edit.light.color);
     labelled_color(ui, "Ambient colour", &mut edit.light.ambient_color);
-    ui.add_enabled_ui(info.estimate.is_some(), |ui| {
-        if ui
-            .button("Reset to estimate")
-            .on_hover_text("Direction, strength and ambient of the fitted light (Ctrl+R)")
-            .clicked()
-        {
-            actions.push(ControlAction::ResetLight);
-        }
+    ui.horizontal(|ui| {
+        ui.add_enabled_ui(info.estimate.is_some(), |ui| {
+            if ui
+                .button("Reset to estimate")
+                .on_hover_text("Direction, strength and ambient of the fitted light (Ctrl+R)")
+                .clicked()
+            {
+                actions.push(ControlAction::ResetLight);
+            }
+        });
+        match info.light_origin {
+            crate::light::LightOrigin::Estimated => ui.weak("estimated").on_hover_text(
+                "The fitted light: the re-shading network may correct the object's shading level from the scene.",
+            ),
+            crate::light::LightOrigin::Set => ui.weak("set by you").on_hover_text(
+                "You changed the light: the re-shading network keeps the level you set and only adds shadows and occlusion.",
+            ),
+        };
     });
     ui.checkbox(&mut edit.reshading, "Re-shading")
         .on_hover_text(format!(

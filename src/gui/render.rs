@@ -73,11 +73,13 @@ pub fn lambertian(object: &ObjectAnalysis, light: &LightEdit) -> Plane {
     )
 }
 
-/// Runs `reshader` on the Lambertian composite (the network's nine channels).
+/// Runs `reshader` on the Lambertian composite (the network's channels) for a
+/// light that is estimated or the user's (`origin`).
 pub fn reshade(
     reshader: &dyn Reshader,
     object: &ObjectAnalysis,
     lambertian: &Plane,
+    origin: crate::light::LightOrigin,
 ) -> crate::Result<Plane> {
     let rgb = crate::compose::recombine(&object.intrinsic.albedo, lambertian);
     let refined = reshader.reshade(&ReshadeInput {
@@ -86,6 +88,7 @@ pub fn reshade(
         lambertian,
         normals: &object.normals,
         depth: &object.depth,
+        origin,
     })?;
     if (refined.width, refined.height) != (lambertian.width, lambertian.height)
         || refined.data.iter().any(|v| !v.is_finite())
@@ -310,12 +313,19 @@ mod tests {
         ));
         let alb = albedo(&object, &controls);
         let lam = lambertian(&object, &light);
-        let refined = reshade(&crate::reshade::NoReshade, &object, &lam).unwrap();
+        let refined = reshade(
+            &crate::reshade::NoReshade,
+            &object,
+            &lam,
+            crate::light::LightOrigin::Set,
+        )
+        .unwrap();
         let ours = relit(&object, &light, lam, refined, &alb);
         let lib = relight(
             &Stages::default(),
             &object,
             &light.light(),
+            crate::light::LightOrigin::Set,
             AlbedoMode::Manual(alb.edit),
         )
         .unwrap();

@@ -435,6 +435,8 @@ pub struct ExportRequest {
     pub scene: Arc<SceneData>,
     pub object: Arc<ObjectSource>,
     pub edit: Edit,
+    /// Whether the edit's light is the estimate or the user's.
+    pub light_origin: crate::light::LightOrigin,
     /// The albedo edit the editor shows (applied as is, not re-estimated).
     pub albedo_edit: crate::harmonize::AlbedoEdit,
     pub stages: Stages,
@@ -490,7 +492,12 @@ pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
     let alb = render::albedo_with_edit(&object, &req.albedo_edit);
     let lam = render::lambertian(&object, &light);
     let refined = if req.edit.reshading {
-        render::reshade(req.stages.reshader.as_ref(), &object, &lam)?
+        render::reshade(
+            req.stages.reshader.as_ref(),
+            &object,
+            &lam,
+            req.light_origin,
+        )?
     } else {
         lam.clone()
     };
@@ -509,6 +516,7 @@ pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
                 object,
                 relit,
                 light: light.light(),
+                light_origin: req.light_origin,
             };
             h.write_layers(dir, &req.stages)?;
             write_composite(

@@ -186,6 +186,8 @@ pub struct ReshadeRequest {
     pub object_id: u64,
     pub object: Arc<ObjectAnalysis>,
     pub light: LightEdit,
+    /// Whether `light` is the estimate or the user's (the network's `light_set`).
+    pub origin: crate::light::LightOrigin,
     pub albedo: AlbedoControls,
     /// Run the re-shader (off: the refined shading is the Lambertian one).
     pub reshading: bool,
@@ -278,7 +280,7 @@ impl ReshadeWorker {
                     let t1 = Instant::now();
                     let (refined, reshaded, error) = if req.reshading {
                         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                            render::reshade(stages.reshader.as_ref(), &req.object, &lam)
+                            render::reshade(stages.reshader.as_ref(), &req.object, &lam, req.origin)
                         }));
                         match r {
                             Ok(Ok(p)) => (p, true, None),
@@ -411,6 +413,7 @@ mod tests {
                 object_id: 1,
                 object: object.clone(),
                 light,
+                origin: crate::light::LightOrigin::Set,
                 albedo: AlbedoControls::default(),
                 reshading: true,
             });

@@ -53,7 +53,7 @@ pub fn time_forward(
 ) -> Result<Timing> {
     let (h, w) =
         slots::fixed_size(model).unwrap_or((round_up(side, multiple), round_up(side, multiple)));
-    let c = slot.input_channels();
+    let c = slots::input_channels(slot, model);
     let input = test_input(c, h, w);
     let shape = [1, c, h, w];
     model.run(&input, &shape)?;

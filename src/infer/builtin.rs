@@ -4,17 +4,18 @@
 //! The project's re-shading model is trained in `training/` and exported to
 //! `assets/models/reshade.onnx`; it is embedded here, checked against the
 //! `reshade` contract when loaded, and run at the slot's working size.
-//! It is used when asked for (`--reshade builtin`, `--model reshade=builtin`,
-//! `path = "builtin"` in the config); see [`RESHADE_BY_DEFAULT`].
+//! It is the default re-shader ([`RESHADE_BY_DEFAULT`]); `--reshade none`
+//! (or `--model reshade=none`, `path = "none"`) turns it off.
 
 /// The embedded `assets/models/reshade.onnx`.
 pub const RESHADE_ONNX: Option<&[u8]> = Some(include_bytes!("../../assets/models/reshade.onnx"));
 
-/// Whether the embedded network is the default re-shader. Not yet: on the
-/// held-out renders it brings the shading MSE to 73% of the Lambertian
-/// input's, short of the 60% target (assets/models/MODEL_CARD.md). Until a
-/// model meets the target the default stays the honest pass-through.
-pub const RESHADE_BY_DEFAULT: bool = false;
+/// Whether the embedded network is the default re-shader. Yes since the
+/// third model: on the held-out test renders it brings the shading MSE to
+/// 59.8% of the Lambertian input's (target <= 60%) and moves the objects'
+/// shading level on the shared real photos by a median factor of 0.83
+/// (assets/models/MODEL_CARD.md, training/real_check.py).
+pub const RESHADE_BY_DEFAULT: bool = true;
 
 /// How the embedded re-shading model is named in messages and `relight models`.
 pub const RESHADE_NAME: &str = "built-in assets/models/reshade.onnx";

@@ -13,7 +13,7 @@
 //! | `normals` | `[1,3,H,W]` RGB in [0,1] (`input`, `normalize`) | `[1,3,H,W]` normals in the declared `convention` and `range` |
 //! | `depth` | `[1,3,H,W]` RGB in [0,1] (`input`, `normalize`) | `[1,1,H,W]` or `[1,H,W]` relative disparity (larger = closer) or depth (`output`) |
 //! | `albedo` | `[1,4,H,W]`: composite albedo linear RGB + object mask | `[1,6]`: exposure (stops), white-balance gains r, g, b, saturation, tone-curve exponent |
-//! | `reshade` | `[1,9,H,W]`, [`crate::reshade::INPUT_CHANNELS`] encoded by [`crate::reshade::encode_input`] | `[1,1,H,W]` inverse shading `1/(1+S)` |
+//! | `reshade` | `[1,9,H,W]`, [`crate::reshade::INPUT_CHANNELS`] encoded by [`crate::reshade::encode_input`] (the paper's), or `[1,10,H,W]`: the same plus [`crate::reshade::LIGHT_SET_CHANNEL`] (the shipped model) | `[1,1,H,W]` inverse shading `1/(1+S)` |
 
 use std::str::FromStr;
 
@@ -57,13 +57,15 @@ impl Slot {
         }
     }
 
-    /// Number of input channels the contract requires.
+    /// Input channel counts the contract accepts, the first the default
+    /// for a model that leaves the count dynamic.
     #[must_use]
-    pub fn input_channels(self) -> usize {
+    pub fn input_channels(self) -> &'static [i64] {
         match self {
-            Slot::Intrinsic | Slot::Normals | Slot::Depth => 3,
-            Slot::Albedo => 4,
-            Slot::Reshade => crate::reshade::INPUT_CHANNELS.len(),
+            Slot::Intrinsic | Slot::Normals | Slot::Depth => &[3],
+            Slot::Albedo => &[4],
+            // The paper's nine, or nine + light_set (crate::reshade::LIGHT_SET_CHANNEL).
+            Slot::Reshade => &[9, 10],
         }
     }
 
@@ -120,7 +122,7 @@ impl Slot {
                 "input 0 float32 [1, 4, H, W] (albedo r, g, b linear, mask); output 0 float32 [1, 6] (exposure stops, wb r, wb g, wb b, saturation, curve)"
             }
             Slot::Reshade => {
-                "input 0 float32 [1, 9, H, W] (mask, r, g, b, inv_shading, nx, ny, nz, depth); output 0 float32 [1, 1, H, W] inverse shading 1/(1+S); H, W multiples of 32"
+                "input 0 float32 [1, 9, H, W] (mask, r, g, b, inv_shading, nx, ny, nz, depth) or [1, 10, H, W] (the same + light_set: 1 = light set by the user, 0 = estimated); output 0 float32 [1, 1, H, W] inverse shading 1/(1+S); H, W multiples of 32"
             }
         }
     }
@@ -176,12 +178,17 @@ fn check(slot: Slot, inputs: &[TensorInfo], outputs: &[TensorInfo]) -> Option<St
                 .join(", ")
         ));
     }
-    let c = slot.input_channels() as i64;
+    let accepted = slot.input_channels();
     if !input.is_f32()
         || input.shape.len() != 4
         || !dim_ok(input.shape[0], &[1])
-        || !dim_ok(input.shape[1], &[c])
+        || !dim_ok(input.shape[1], accepted)
     {
+        let c = accepted
+            .iter()
+            .map(ToString::to_string)
+            .collect::<Vec<_>>()
+            .join(" or ");
         return Some(format!(
             "input 0 is {} {} but the contract expects float32 [1, {c}, H, W]",
             input.element,
@@ -238,6 +245,17 @@ pub fn validate(slot: Slot, model: &Model) -> Result<()> {
     }
 }
 
+/// The number of input channels `model` is run with for `slot`: its declared
+/// count when static (already checked against the contract), else the
+/// contract's first.
+#[must_use]
+pub fn input_channels(slot: Slot, model: &Model) -> usize {
+    match model.inputs().first().and_then(|i| i.shape.get(1)) {
+        Some(&c) if c > 0 => c as usize,
+        _ => slot.input_channels()[0] as usize,
+    }
+}
+
 /// Declared fixed `(height, width)` of input 0, when both are static.
 #[must_use]
 pub fn fixed_size(model: &Model) -> Option<(usize, usize)> {
@@ -276,11 +294,17 @@ mod tests {
             check(Slot::Reshade, &[t(&[1, 9, -1, -1])], &[t(&[1, 1, -1, -1])]),
             None
         );
+        assert_eq!(
+            check(Slot::Reshade, &[t(&[1, 10, -1, -1])], &[t(&[1, 1, -1, -1])]),
+            None,
+            "nine + light_set"
+        );
         let v = check(Slot::Reshade, &[t(&[1, 3, -1, -1])], &[t(&[1, 1, -1, -1])]).unwrap();
         assert!(
-            v.contains("[1, 3, ?, ?]") && v.contains("[1, 9, H, W]"),
+            v.contains("[1, 3, ?, ?]") && v.contains("[1, 9 or 10, H, W]"),
             "{v}"
         );
+        assert!(check(Slot::Reshade, &[t(&[1, 11, -1, -1])], &[t(&[1, 1, -1, -1])]).is_some());
         assert!(check(Slot::Reshade, &[t(&[1, 9, -1, -1])], &[t(&[1, 3, -1, -1])]).is_some());
         assert_eq!(
             check(Slot::Depth, &[t(&[1, 3, 518, 518])], &[t(&[1, 518, 518])]),

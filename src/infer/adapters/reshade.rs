@@ -2,7 +2,8 @@
 //!
 //! Input: `[1, 9, H, W]` made by [`crate::reshade::encode_input`] (mask;
 //! `A * S~` linear RGB; inverse Lambertian shading `1/(1+S~)`; normals
-//! `(n+1)/2`; depth in [0,1]). Output: `[1, 1, H, W]` inverse shading
+//! `(n+1)/2`; depth in [0,1]), or `[1, 10, H, W]` for a model that declares
+//! ten inputs: the same plus [`crate::reshade::LIGHT_SET_CHANNEL`]. Output: `[1, 1, H, W]` inverse shading
 //! `1/(1+S)`, decoded by [`crate::reshade::decode_inverse_shading`]. H and W
 //! multiples of 32 (edge-replicated padding, cropped back).
 //!
@@ -18,9 +19,7 @@ use super::Runner;
 use crate::buffer::{Image, Plane};
 use crate::error::Result;
 use crate::resample::{resize_plane, resize_rgb};
-use crate::reshade::{
-    decode_inverse_shading, encode_input, ReshadeInput, Reshader, INPUT_CHANNELS,
-};
+use crate::reshade::{decode_inverse_shading, encode_input_channels, ReshadeInput, Reshader};
 
 use super::super::tiling::{run_tiled, Planar};
 
@@ -45,11 +44,12 @@ impl OnnxReshader {
     /// Refined shading at the working size, from inputs already at that size.
     fn refine(&self, input: &ReshadeInput<'_>) -> Result<Plane> {
         let (w, h) = (input.mask.width, input.mask.height);
+        let channels = super::super::slots::input_channels(self.runner.slot, &self.runner.model);
         let tensor = Planar {
-            channels: INPUT_CHANNELS.len(),
+            channels,
             height: h,
             width: w,
-            data: encode_input(input),
+            data: encode_input_channels(input, channels),
         };
         let out = run_tiled(&tensor, self.runner.tile, self.runner.overlap, |t| {
             self.runner.forward(t)
@@ -88,6 +88,7 @@ impl Reshader for OnnxReshader {
             lambertian: &lambertian,
             normals: &normals,
             depth: &depth,
+            origin: input.origin,
         };
         let refined = self.refine(&small)?;
         let ratio = refined.zip_map(&lambertian, |r, l| (r + RATIO_EPS) / (l + RATIO_EPS));
