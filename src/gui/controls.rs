@@ -97,7 +97,7 @@ pub fn controls_ui(
                 "The fitted light: the re-shading network may correct the object's shading level from the scene.",
             ),
             crate::light::LightOrigin::Set => ui.weak("set by you").on_hover_text(
-                "You changed the light: the re-shading network keeps the level you set and only adds shadows and occlusion.",
+                "You changed the light: the re-shading network stays near the level you set, adding shadows and occlusion (Reset to estimate or undo makes it the estimate again).",
             ),
         };
     });
