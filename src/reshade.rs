@@ -138,14 +138,15 @@ mod tests {
         let lambertian = Plane::filled(2, 1, 1.0);
         let normals = Normals::filled(2, 1, Vec3::Z);
         let depth = Plane::filled(2, 1, 0.25);
-        let t = encode_input(&ReshadeInput {
+        let input = ReshadeInput {
             mask: &mask,
             rgb: &rgb,
             lambertian: &lambertian,
             normals: &normals,
             depth: &depth,
             origin: LightOrigin::Set,
-        });
+        };
+        let t = encode_input(&input);
         let expect = [1.0, 0.2, 0.4, 0.6, 0.5, 0.5, 0.5, 1.0, 0.25];
         for (c, e) in expect.iter().enumerate() {
             assert_eq!(
@@ -155,14 +156,6 @@ mod tests {
                 INPUT_CHANNELS[c]
             );
         }
-        let input = ReshadeInput {
-            mask: &mask,
-            rgb: &rgb,
-            lambertian: &lambertian,
-            normals: &normals,
-            depth: &depth,
-            origin: LightOrigin::Set,
-        };
         assert_eq!(encode_input_channels(&input, 9), t, "nine: the paper's");
         let ten = encode_input_channels(&input, 10);
         assert_eq!((&ten[..18], &ten[18..]), (&t[..], &[1.0, 1.0][..]));

@@ -1,6 +1,8 @@
 //! Behaviour of the command line on small generated scenes: the commands,
 //! their outputs, exit codes and the layer files.
 
+#![allow(clippy::unwrap_used)]
+
 use std::path::Path;
 use std::process::{Command, Output};
 

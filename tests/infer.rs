@@ -92,10 +92,14 @@ fn reshade_affine_gives_the_predicted_shading() {
     let sc = scene(50, 30);
     let out = r.reshade(&sc.input()).unwrap();
     assert_eq!((out.width, out.height), (50, 30));
+    assert_refined(&out, &sc, |inv| 0.5 * inv + 0.25, "affine");
+}
+
+/// `out` is `1/x - 1` with `x = net(1/(1+S~))` at every pixel of `sc`.
+fn assert_refined(out: &Plane, sc: &Scene, net: impl Fn(f32) -> f32, what: &str) {
     for (o, s) in out.data.iter().zip(&sc.lambertian.data) {
-        let x = 0.5 / (1.0 + s) + 0.25;
-        let expect = 1.0 / x - 1.0;
-        assert!((o - expect).abs() < 1e-4, "{o} vs {expect}");
+        let expect = 1.0 / net(1.0 / (1.0 + s)) - 1.0;
+        assert!((o - expect).abs() < 1e-4, "{what}: {o} vs {expect}");
     }
 }
 
@@ -114,11 +118,8 @@ fn a_ten_input_reshader_is_told_where_the_light_came_from() {
                 ..sc.input()
             })
             .unwrap();
-        for (o, s) in out.data.iter().zip(&sc.lambertian.data) {
-            let x = 0.5 / (1.0 + s) + 0.2 * flag + 0.1;
-            let expect = 1.0 / x - 1.0;
-            assert!((o - expect).abs() < 1e-4, "{origin:?}: {o} vs {expect}");
-        }
+        let what = format!("{origin:?}");
+        assert_refined(&out, &sc, |inv| 0.5 * inv + 0.2 * flag + 0.1, &what);
     }
 }
 
@@ -240,8 +241,8 @@ fn intrinsic_inverse_shading_keeps_the_product() {
     let r = i.decompose(&img).unwrap();
     for (k, p) in img.data.iter().enumerate() {
         assert!((r.shading.data[k] - 1.0).abs() < 1e-5, "S = 1/0.5 - 1 = 1");
-        for c in 0..3 {
-            assert!((r.albedo.data[k][c] * r.shading.data[k] - p[c]).abs() < 1e-6);
+        for (a, v) in r.albedo.data[k].iter().zip(p) {
+            assert!((a * r.shading.data[k] - v).abs() < 1e-6);
         }
     }
 }

@@ -775,11 +775,8 @@ impl EditorApp {
         });
         self.scene = Some(Arc::new(scene));
         self.new_inputs(same_size);
-        if std::mem::take(&mut self.from_project) {
-            self.light_from_estimate = false;
-        } else {
-            self.light_from_estimate = true;
-        }
+        // A project's background keeps the project's light; any other takes the estimate.
+        self.light_from_estimate = !std::mem::take(&mut self.from_project);
     }
 
     fn set_placed(&mut self, ctx: &egui::Context, placed: Placed) {

@@ -205,7 +205,7 @@ mod tests {
         assert_eq!(x, y);
         // The object has a soft alpha with both inside and outside pixels.
         let m = &a.object_mask;
-        assert!(m.data.iter().any(|&v| v > 0.99) && m.data.iter().any(|&v| v == 0.0));
+        assert!(m.data.iter().any(|&v| v > 0.99) && m.data.contains(&0.0));
         assert!(m.data.iter().any(|&v| v > 0.05 && v < 0.95));
         // The room is lit from the left: the wall's left is brighter than its right.
         let lin = a.background.to_linear(Transfer::Srgb);

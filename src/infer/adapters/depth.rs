@@ -30,7 +30,8 @@ pub const DEFAULT_RELIEF: f32 = 0.5;
 #[must_use]
 pub fn normalise_unit(p: &Plane) -> Plane {
     let (lo, hi) = p.min_max();
-    if !(hi - lo > 1e-12) {
+    let range = hi - lo;
+    if range.is_nan() || range <= 1e-12 {
         return p.map(|_| 0.5);
     }
     let k = 1.0 / (hi - lo);
