@@ -301,6 +301,21 @@ fn a_saved_project_reopens_with_its_edit() {
     settle(&mut h2);
     assert!(h2.state().is_ready());
     assert_eq!(h2.state().edit, edit);
+    assert_eq!(
+        h2.state().light_origin(),
+        LightOrigin::Set,
+        "the ambient was set"
+    );
+    // A project saved with the estimated light reopens with it as the estimate.
+    let q = dir.path().join("estimate.relight.json");
+    let mut h3 = demo_harness();
+    h3.state_mut().save_project(&q);
+    let mut h4 = harness(EditorApp::new(EditorConfig {
+        project: Some(q),
+        ..config()
+    }));
+    settle(&mut h4);
+    assert_eq!(h4.state().light_origin(), LightOrigin::Estimated);
 }
 
 fn crop(img: &image::RgbaImage, r: egui::Rect, ppp: f32) -> image::RgbaImage {

@@ -432,7 +432,9 @@ impl EditorApp {
                 self.history.reset(self.edit);
                 self.keep_placement = 2;
                 self.light_from_estimate = false;
-                self.estimated_light = None;
+                // The saved light stays the estimate if it was one (same result as before saving).
+                self.estimated_light =
+                    (p.light_origin == LightOrigin::Estimated).then_some(p.edit.light);
                 self.from_project = true;
                 let bg = p
                     .background
@@ -474,6 +476,7 @@ impl EditorApp {
                 .and_then(|o| o.mask_path.as_deref())
                 .map(absolute),
             edit: self.edit,
+            light_origin: self.light_origin(),
         }
     }
 
@@ -569,7 +572,7 @@ impl EditorApp {
     /// user's once its direction, strength or ambient differ from the value
     /// last taken from an estimate (moving the object keeps it an estimate;
     /// undo or "Reset light" make it one again; colours do not count, they
-    /// tint the result outside the network). A project's light is the user's.
+    /// tint the result outside the network). A project keeps the origin it was saved with.
     #[must_use]
     pub fn light_origin(&self) -> LightOrigin {
         let l = &self.edit.light;

@@ -7,6 +7,7 @@ use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 
 use super::edit::Edit;
+use crate::light::LightOrigin;
 
 /// The project format this build writes and reads.
 pub const PROJECT_VERSION: u32 = 1;
@@ -28,6 +29,15 @@ pub struct Project {
     pub mask: Option<PathBuf>,
     /// Placement, light, albedo controls and re-shading switch.
     pub edit: Edit,
+    /// Whether `edit`'s light was still the estimate (the re-shading network
+    /// may correct its level) or set by the user. Projects written before
+    /// this field read as `set`: their light is kept as saved.
+    #[serde(default = "user_set")]
+    pub light_origin: LightOrigin,
+}
+
+fn user_set() -> LightOrigin {
+    LightOrigin::Set
 }
 
 impl Project {
@@ -154,6 +164,7 @@ mod tests {
             object: None,
             mask: None,
             edit: Edit::default(),
+            light_origin: LightOrigin::Estimated,
         }
     }
 
@@ -166,6 +177,11 @@ mod tests {
         pr.edit.placement.center = [10.0, 20.0];
         pr.save(&p).unwrap();
         assert_eq!(Project::load(&p).unwrap(), pr);
+        // A project without the field (written before it existed) keeps its light as the user's.
+        let mut old: serde_json::Value = serde_json::to_value(&pr).unwrap();
+        old.as_object_mut().unwrap().remove("light_origin");
+        let old = Project::parse(&old.to_string()).unwrap();
+        assert_eq!(old.light_origin, LightOrigin::Set);
     }
 
     #[test]
