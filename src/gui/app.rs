@@ -92,6 +92,16 @@ enum DragMode {
     Pan,
 }
 
+/// The newest refined shading from the worker and what it was computed for.
+struct Refined {
+    object_id: u64,
+    light: LightEdit,
+    origin: LightOrigin,
+    reshading: bool,
+    generation: u64,
+    shading: Arc<Plane>,
+}
+
 /// What the live textures currently show (redraw when it changes).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct ShownKey {
@@ -132,7 +142,7 @@ pub struct EditorApp {
     last_request: Option<(u64, LightEdit, LightOrigin, AlbedoControls, bool)>,
     albedo: Option<(u64, u64, Arc<AlbedoResult>)>,
     albedo_gen: u64,
-    refined: Option<(u64, LightEdit, bool, u64, Arc<Plane>)>,
+    refined: Option<Refined>,
     shown: Option<ShownKey>,
     textures: HashMap<Layer, TextureHandle>,
     bg_texture: Option<TextureHandle>,
@@ -299,7 +309,7 @@ impl EditorApp {
             self.edit.reshading,
         );
         self.last_request != Some(key)
-            || self.refined.as_ref().map(|r| r.3) != Some(self.reshade.latest())
+            || self.refined.as_ref().map(|r| r.generation) != Some(self.reshade.latest())
     }
 
     /// The error messages shown.
@@ -731,13 +741,14 @@ impl EditorApp {
                 self.albedo = Some((res.object_id, self.albedo_gen, res.albedo.clone()));
                 self.upload_albedo();
             }
-            self.refined = Some((
-                res.object_id,
-                res.light,
-                res.reshading_requested,
-                res.generation,
-                res.refined.clone(),
-            ));
+            self.refined = Some(Refined {
+                object_id: res.object_id,
+                light: res.light,
+                origin: res.origin,
+                reshading: res.reshading_requested,
+                generation: res.generation,
+                shading: res.refined.clone(),
+            });
         }
     }
 
@@ -907,16 +918,18 @@ impl EditorApp {
         let (Some(p), Some(scene)) = (&self.placed, &self.scene) else {
             return;
         };
-        let refined = self
-            .refined
-            .as_ref()
-            .filter(|r| r.0 == p.id && r.1 == self.edit.light && r.2 == self.edit.reshading);
+        let refined = self.refined.as_ref().filter(|r| {
+            r.object_id == p.id
+                && r.light == self.edit.light
+                && r.origin == self.light_origin()
+                && r.reshading == self.edit.reshading
+        });
         let albedo = self.albedo.as_ref().filter(|a| a.0 == p.id);
         let key = ShownKey {
             object_id: p.id,
             light: self.edit.light,
             albedo_gen: albedo.map_or(0, |a| a.1),
-            refined_gen: refined.map_or(0, |r| r.3),
+            refined_gen: refined.map_or(0, |r| r.generation),
         };
         if self.shown == Some(key) {
             return;
@@ -927,7 +940,7 @@ impl EditorApp {
             &p.analysis,
             &self.edit.light,
             harmonized,
-            refined.map(|r| r.4.as_ref()),
+            refined.map(|r| r.shading.as_ref()),
             p.shading_gain,
             &self.lut,
         );

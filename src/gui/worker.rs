@@ -199,6 +199,8 @@ pub struct ReshadeResult {
     pub generation: u64,
     pub object_id: u64,
     pub light: LightEdit,
+    /// The origin the re-shader was told for `light`.
+    pub origin: crate::light::LightOrigin,
     pub albedo_controls: AlbedoControls,
     pub albedo: Arc<AlbedoResult>,
     /// The refined shading for `light` (the Lambertian one when re-shading is off).
@@ -295,6 +297,7 @@ impl ReshadeWorker {
                         generation: req.generation,
                         object_id: req.object_id,
                         light: req.light,
+                        origin: req.origin,
                         albedo_controls: req.albedo,
                         albedo,
                         refined: Arc::new(refined),
