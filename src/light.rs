@@ -82,9 +82,9 @@ pub struct LightJson {
 
 /// Where the light the object is relit under came from. The re-shading
 /// network treats the two differently: an estimate's strength and ambient may
-/// be off (the network corrects the object's shading level from the scene),
-/// a light the user set is kept at the level the user chose (the network only
-/// adds shadows, occlusion and interreflection).
+/// be off (the network corrects the object's shading level from the scene);
+/// with a light the user set, the network stays near the level the user chose
+/// and adds shadows, occlusion and interreflection.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LightOrigin {

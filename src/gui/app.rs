@@ -92,6 +92,10 @@ enum DragMode {
     Pan,
 }
 
+/// What a re-shading request is for: object, light and its origin, albedo
+/// controls, re-shading switch (a new request when it changes).
+type ReshadeKey = (u64, LightEdit, LightOrigin, AlbedoControls, bool);
+
 /// The newest refined shading from the worker and what it was computed for.
 struct Refined {
     object_id: u64,
@@ -139,7 +143,7 @@ pub struct EditorApp {
     requested_placement: Option<Placement>,
     next_object_id: u64,
     reshade: ReshadeWorker,
-    last_request: Option<(u64, LightEdit, LightOrigin, AlbedoControls, bool)>,
+    last_request: Option<ReshadeKey>,
     albedo: Option<(u64, u64, Arc<AlbedoResult>)>,
     albedo_gen: u64,
     refined: Option<Refined>,
@@ -301,14 +305,7 @@ impl EditorApp {
 
     fn reshade_pending(&self) -> bool {
         let Some(p) = &self.placed else { return false };
-        let key = (
-            p.id,
-            self.edit.light,
-            self.light_origin(),
-            self.edit.albedo,
-            self.edit.reshading,
-        );
-        self.last_request != Some(key)
+        self.last_request != Some(self.reshade_key(p.id))
             || self.refined.as_ref().map(|r| r.generation) != Some(self.reshade.latest())
     }
 
@@ -575,6 +572,16 @@ impl EditorApp {
             };
             self.estimated_light = Some(self.edit.light);
         }
+    }
+
+    fn reshade_key(&self, object_id: u64) -> ReshadeKey {
+        (
+            object_id,
+            self.edit.light,
+            self.light_origin(),
+            self.edit.albedo,
+            self.edit.reshading,
+        )
     }
 
     /// Whether the re-shading network is told the light is the estimate
@@ -861,21 +868,13 @@ impl EditorApp {
     /// Sends the re-shading worker the current edit when it changed.
     fn schedule_reshade(&mut self) {
         let Some(p) = &self.placed else { return };
-        let origin = self.light_origin();
-        let key = (
-            p.id,
-            self.edit.light,
-            origin,
-            self.edit.albedo,
-            self.edit.reshading,
-        );
+        let key = self.reshade_key(p.id);
         if self.last_request == Some(key) {
             return;
         }
         self.last_request = Some(key);
         let object = p.analysis.clone();
-        let (light, albedo, reshading) = (self.edit.light, self.edit.albedo, self.edit.reshading);
-        let id = p.id;
+        let (id, light, origin, albedo, reshading) = key;
         self.reshade.request(|generation| ReshadeRequest {
             generation,
             object_id: id,

@@ -3,9 +3,10 @@
 //! Input: `[1, 9, H, W]` made by [`crate::reshade::encode_input`] (mask;
 //! `A * S~` linear RGB; inverse Lambertian shading `1/(1+S~)`; normals
 //! `(n+1)/2`; depth in [0,1]), or `[1, 10, H, W]` for a model that declares
-//! ten inputs: the same plus [`crate::reshade::LIGHT_SET_CHANNEL`]. Output: `[1, 1, H, W]` inverse shading
-//! `1/(1+S)`, decoded by [`crate::reshade::decode_inverse_shading`]. H and W
-//! multiples of 32 (edge-replicated padding, cropped back).
+//! ten inputs: the same plus [`crate::reshade::LIGHT_SET_CHANNEL`]. Output:
+//! `[1, 1, H, W]` inverse shading `1/(1+S)`, decoded by
+//! [`crate::reshade::decode_inverse_shading`]. H and W multiples of 32
+//! (edge-replicated padding, cropped back).
 //!
 //! The network runs at a capped working size (long side
 //! [`Runner::size`], 256 by default, see [`crate::infer::Slot::default_size`]): the object crop is shrunk, refined,
@@ -31,6 +32,8 @@ const RATIO_EPS: f32 = 1e-3;
 pub struct OnnxReshader {
     runner: Runner,
     name: String,
+    /// Input channels the model takes (9, or 10 with `light_set`).
+    channels: usize,
 }
 
 impl OnnxReshader {
@@ -38,18 +41,22 @@ impl OnnxReshader {
     #[must_use]
     pub fn new(runner: Runner) -> Self {
         let name = format!("onnx {}", runner.model.source().display());
-        Self { runner, name }
+        let channels = super::super::slots::input_channels(runner.slot, &runner.model);
+        Self {
+            runner,
+            name,
+            channels,
+        }
     }
 
     /// Refined shading at the working size, from inputs already at that size.
     fn refine(&self, input: &ReshadeInput<'_>) -> Result<Plane> {
         let (w, h) = (input.mask.width, input.mask.height);
-        let channels = super::super::slots::input_channels(self.runner.slot, &self.runner.model);
         let tensor = Planar {
-            channels,
+            channels: self.channels,
             height: h,
             width: w,
-            data: encode_input_channels(input, channels),
+            data: encode_input_channels(input, self.channels),
         };
         let out = run_tiled(&tensor, self.runner.tile, self.runner.overlap, |t| {
             self.runner.forward(t)
