@@ -6,7 +6,8 @@
 //!   (`--backend auto|onnxruntime|tract`), and says which runs
 //!   ([`backend_label`]).
 //! - [`ep`]: execution providers (CUDA, CoreML, DirectML) behind cargo features.
-//! - [`session`]: one loaded model, its declared tensors and a forward pass.
+//! - [`session`]: one loaded model, its declared tensors and a forward pass;
+//!   [`tract`]: how the tract backend runs it (a plan per input shape).
 //! - [`slots`]: the slots (`intrinsic`, `normals`, `depth`, `albedo`,
 //!   `reshade`) and their I/O contracts, checked when a model loads.
 //! - [`config`]: the TOML configuration and `--model SLOT=PATH`.
@@ -43,6 +44,7 @@ pub mod session;
 pub mod slots;
 pub mod stages;
 pub mod tiling;
+pub mod tract;
 
 use std::path::Path;
 

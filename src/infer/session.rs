@@ -9,6 +9,7 @@ use ort::session::Session;
 use ort::value::{TensorElementType, TensorRef, ValueType};
 
 use super::backend::{self, BackendKind};
+use super::tract::TractModel;
 use crate::error::{Error, Result};
 
 /// Largest model file accepted (2 GiB, the protobuf limit of a single ONNX file).
@@ -74,15 +75,24 @@ fn element_name(ty: TensorElementType) -> String {
     }
 }
 
-/// A model ready to run. Forward passes are serialised (ONNX Runtime
-/// sessions are not safe to run concurrently); clone the `Arc` holding it freely.
+/// A model ready to run; clone the `Arc` holding it freely. ONNX Runtime
+/// forward passes are serialised (its sessions are not safe to run
+/// concurrently); tract ones are not.
 #[derive(Debug)]
 pub struct Model {
     source: PathBuf,
-    session: Mutex<Session>,
+    engine: Engine,
     inputs: Vec<TensorInfo>,
     outputs: Vec<TensorInfo>,
     provider: &'static str,
+}
+
+/// What runs the model: an `ort` session on ONNX Runtime, or tract directly
+/// (see [`super::tract`] for why not through `ort-tract`).
+#[derive(Debug)]
+enum Engine {
+    Ort(Mutex<Session>),
+    Tract(TractModel),
 }
 
 fn model_error(path: &Path, reason: impl Into<String>) -> Error {
@@ -125,16 +135,27 @@ impl Model {
     pub fn from_bytes(bytes: &[u8], source: &Path) -> Result<Self> {
         let env = backend::environment()?;
         let kind = backend::active().map(|b| b.kind);
+        if kind == Some(BackendKind::Tract) {
+            let model = TractModel::from_bytes(bytes).map_err(|e| {
+                model_error(
+                    source,
+                    format!("is not a valid ONNX model or uses unsupported operators ({e})"),
+                )
+            })?;
+            return Ok(Self {
+                source: source.to_owned(),
+                inputs: model.inputs().to_vec(),
+                outputs: model.outputs().to_vec(),
+                engine: Engine::Tract(model),
+                provider: "CPU",
+            });
+        }
         let builder = Session::builder(env)
             .map_err(|e| model_error(source, format!("session cannot be created ({e})")))?;
         let builder = builder
             .with_optimization_level(GraphOptimizationLevel::Level3)
             .unwrap_or_else(|e| e.recover());
-        let (mut builder, provider) = if kind == Some(BackendKind::OnnxRuntime) {
-            super::ep::register(builder)
-        } else {
-            (builder, "CPU")
-        };
+        let (mut builder, provider) = super::ep::register(builder);
         let session = builder.commit_from_memory(bytes).map_err(|e| {
             model_error(
                 source,
@@ -153,7 +174,7 @@ impl Model {
             .collect();
         Ok(Self {
             source: source.to_owned(),
-            session: Mutex::new(session),
+            engine: Engine::Ort(Mutex::new(session)),
             inputs,
             outputs,
             provider,
@@ -195,31 +216,47 @@ impl Model {
         let Some(out_info) = self.outputs.first() else {
             return Err(err("declares no output".into()));
         };
-        let tensor = TensorRef::from_array_view((shape.to_vec(), data))
-            .map_err(|e| err(format!("input tensor cannot be created ({e})")))?;
-        let mut session = self
-            .session
-            .lock()
-            .map_err(|_| err("session is unusable after an earlier failure".into()))?;
-        let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
-        let outputs = session.run(ort::inputs![tensor]).map_err(|e| {
+        let failed = |e: String| {
+            let d: Vec<String> = shape.iter().map(ToString::to_string).collect();
             err(format!(
                 "forward pass failed on input [{}] ({e})",
-                dims.join(", ")
+                d.join(", ")
             ))
-        })?;
-        let value = outputs
-            .get(&out_info.name)
-            .ok_or_else(|| err(format!("produced no output '{}'", out_info.name)))?;
-        let (out_shape, values) = value.try_extract_tensor::<f32>().map_err(|e| {
-            err(format!(
-                "output 0 is not a float32 tensor ({e}); the contract expects float32"
-            ))
-        })?;
-        let out_shape: Vec<usize> = out_shape.iter().map(|&d| d.max(0) as usize).collect();
+        };
+        let (out_shape, values) = match &self.engine {
+            Engine::Tract(model) => model.run(data, shape).map_err(failed)?,
+            Engine::Ort(session) => {
+                let mut session = session
+                    .lock()
+                    .map_err(|_| err("session is unusable after an earlier failure".into()))?;
+                Self::run_ort(&mut session, &out_info.name, data, shape).map_err(failed)?
+            }
+        };
         if out_shape.iter().product::<usize>() != values.len() {
             return Err(err("output shape does not match its data".into()));
         }
+        Ok((out_shape, values))
+    }
+
+    /// An ONNX Runtime forward pass; the error is the reason.
+    fn run_ort(
+        session: &mut Session,
+        output: &str,
+        data: &[f32],
+        shape: &[usize],
+    ) -> std::result::Result<(Vec<usize>, Vec<f32>), String> {
+        let tensor = TensorRef::from_array_view((shape.to_vec(), data))
+            .map_err(|e| format!("input tensor cannot be created ({e})"))?;
+        let outputs = session
+            .run(ort::inputs![tensor])
+            .map_err(|e| e.to_string())?;
+        let value = outputs
+            .get(output)
+            .ok_or_else(|| format!("produced no output '{output}'"))?;
+        let (out_shape, values) = value.try_extract_tensor::<f32>().map_err(|e| {
+            format!("output 0 is not a float32 tensor ({e}); the contract expects float32")
+        })?;
+        let out_shape: Vec<usize> = out_shape.iter().map(|&d| d.max(0) as usize).collect();
         Ok((out_shape, values.to_vec()))
     }
 }
