@@ -1,12 +1,13 @@
 //! Choosing the inference backend, once per process.
 //!
-//! ONNX Runtime is used when its shared library can be found (it is 3–10x
-//! faster); otherwise the same models run on the pure-Rust tract backend:
-//! `ort-tract` is bound as `ort`'s API (so `ort` calls stay valid), and
-//! models are run by tract directly with a plan per input shape
-//! ([`super::tract`], ~4x faster than through `ort-tract`). `ort` is built with `load-dynamic` and without
-//! `download-binaries`, so nothing is ever fetched, and the library is only
-//! ever loaded through [`ort::init_from`] with an explicit path: `ort`'s
+//! ONNX Runtime is used when its shared library can be found (~4x faster
+//! on the shipped re-shader); otherwise the same models run on the
+//! pure-Rust tract backend: `ort-tract` is bound as `ort`'s API (so `ort`
+//! calls stay valid), and models are run by tract directly with a plan per
+//! input shape ([`super::tract`], ~4x faster than through `ort-tract`).
+//! `ort` is built with `load-dynamic` and without `download-binaries`, so
+//! nothing is ever fetched, and the library is only ever loaded through
+//! [`ort::init_from`] with an explicit path: `ort`'s
 //! implicit loading (which panics when the library is missing) is never used.
 //!
 //! Where ONNX Runtime is looked for, in this order ([`onnxruntime_candidates`]):

@@ -4,9 +4,9 @@
 //! `ort-tract` (the tract implementation of `ort`'s API, what DESIGN §3
 //! names) optimises a model once for its declared, symbolic input dims and
 //! runs that plan at every size. With the dims made concrete tract picks
-//! its fast convolution kernels: the shipped re-shader runs ~5x faster
-//! (measured on the development machine, 2 cores: 173 → 35 ms at 256²,
-//! 865 → 183 ms at 512²), and a plan takes ~30 ms to build. So tract-backend
+//! its fast convolution kernels: the shipped re-shader runs ~4x faster
+//! (`relight models --bench`, release, 2 cores: 156 → 40 ms at 256², 772 →
+//! 168 ms at 512², 4.1 s → 0.86 s at 1024²), and a plan takes ~30 ms to build. So tract-backend
 //! models are loaded here (the same tract that `ort-tract` wraps, the same
 //! version) and a plan is built the first time a shape is run; the
 //! [`MAX_PLANS`] most recently used are kept. The symbolic plan, built at
