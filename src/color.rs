@@ -15,7 +15,7 @@ pub enum Transfer {
 }
 
 impl Transfer {
-    /// Encoded value in [0,1] to linear light.
+    /// Encoded value in \[0,1\] to linear light.
     #[inline]
     #[must_use]
     pub fn to_linear(self, v: f32) -> f32 {
@@ -31,7 +31,7 @@ impl Transfer {
         }
     }
 
-    /// Linear light to an encoded value; input is clamped to [0,1].
+    /// Linear light to an encoded value; input is clamped to \[0,1\].
     #[inline]
     #[must_use]
     pub fn from_linear(self, v: f32) -> f32 {

@@ -153,7 +153,7 @@ fn check_floats(path: &Path, data: &[f32]) -> Result<()> {
     Ok(())
 }
 
-/// Decodes a mask into [0,1].
+/// Decodes a mask into \[0,1\].
 ///
 /// Rule: if the file has an alpha channel that varies (it carries the shape),
 /// the alpha is the mask; otherwise the luminance of the colour channels is.

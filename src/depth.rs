@@ -1,4 +1,4 @@
-//! Relative depth in [0,1], larger = closer (DESIGN §1).
+//! Relative depth in \[0,1\], larger = closer (DESIGN §1).
 //!
 //! The built-in estimator integrates the normals' slope field: a surface
 //! `z = h(x, row)` (z toward the viewer, rows down) has the normal
@@ -29,7 +29,7 @@ pub trait DepthEstimator: Send + Sync {
 /// covers. Assumes an orthographic view and continuous surfaces within each
 /// part: depth steps between background surfaces cannot be seen in normals,
 /// and slopes are clamped (`nz >=` [`MIN_NZ`](Self::MIN_NZ)), so silhouettes are rounded off.
-/// The result is normalised to [0,1]; a flat result is 0.5 everywhere.
+/// The result is normalised to \[0,1\]; a flat result is 0.5 everywhere.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct NormalsIntegratedDepth;
 

@@ -125,7 +125,7 @@ fn rgb16_image(rgb: &Rgb, transfer: Transfer, path: &Path) -> Result<DynamicImag
         .ok_or_else(|| write_error(path, "buffer size"))
 }
 
-/// Linear RGB as a 16-bit PNG, sRGB-encoded (values clamped to [0,1]).
+/// Linear RGB as a 16-bit PNG, sRGB-encoded (values clamped to \[0,1\]).
 pub fn save_rgb16(rgb: &Rgb, path: &Path) -> Result<()> {
     save_dynamic(
         &rgb16_image(rgb, Transfer::Srgb, path)?,
@@ -135,7 +135,7 @@ pub fn save_rgb16(rgb: &Rgb, path: &Path) -> Result<()> {
 }
 
 /// A plane as a 16-bit grey PNG: sRGB-encoded when `srgb` (shading previews),
-/// else stored linearly (depth, mask). Values clamped to [0,1].
+/// else stored linearly (depth, mask). Values clamped to \[0,1\].
 pub fn save_gray16(plane: &Plane, path: &Path, srgb: bool) -> Result<()> {
     let raw: Vec<u16> = plane
         .data

@@ -97,7 +97,7 @@ fn stats(albedo: &Rgb, weight: &Plane) -> Option<Stats> {
 }
 
 /// Estimates an edit moving the object's albedo statistics (`object` weighted
-/// by `object_weight`) a fraction `strength` in [0,1] of the way toward those
+/// by `object_weight`) a fraction `strength` in \[0,1\] of the way toward those
 /// of `surround` weighted by `surround_weight` (both albedos from the same
 /// decomposition, so they share a scale). Identity when either region is empty.
 #[must_use]
@@ -153,7 +153,7 @@ pub fn estimate_edit(
     edit
 }
 
-/// Applies `edit` to one linear albedo value; the result is clamped to [0,1].
+/// Applies `edit` to one linear albedo value; the result is clamped to \[0,1\].
 #[inline]
 #[must_use]
 pub fn apply_edit(p: [f32; 3], edit: &AlbedoEdit) -> [f32; 3] {

@@ -1,4 +1,4 @@
-//! Intrinsic decomposition `I = A * S` (albedo RGB in [0,1], grey shading >= 0).
+//! Intrinsic decomposition `I = A * S` (albedo RGB in \[0,1\], grey shading >= 0).
 //!
 //! The built-in method is a classical colour Retinex (Land and McCann 1971;
 //! Funt, Drew and Brockington 1992, with the chromaticity cue that Tappen,
@@ -21,7 +21,7 @@ use crate::filter;
 /// Albedo and shading of an image, with `albedo * shading == image` per pixel.
 #[derive(Clone, Debug)]
 pub struct Intrinsic {
-    /// Reflectance, linear RGB in [0,1].
+    /// Reflectance, linear RGB in \[0,1\].
     pub albedo: Rgb,
     /// Grey shading, linear, >= 0 (above 1 under bright light).
     pub shading: Plane,
@@ -294,7 +294,7 @@ fn weighted_integrate(
 }
 
 impl RetinexDecomposer {
-    /// Soft albedo weight in [0,1] of a gradient: its chromaticity change `dc`
+    /// Soft albedo weight in \[0,1\] of a gradient: its chromaticity change `dc`
     /// (L1) and its step-ness `excess`, the amount by which `|d ln lum|`
     /// exceeds the mean of the gradients two pixels before and after it along
     /// the same direction (a smooth shading ramp, even a steep one near a
@@ -309,7 +309,7 @@ impl RetinexDecomposer {
 
     /// Replaces the raw gradients `g` (along x when `along_x`, else along rows)
     /// by their shading parts, given the chromaticity changes `dc` across them;
-    /// returns the shading weights in [0,1] (1 - albedo weight).
+    /// returns the shading weights in \[0,1\] (1 - albedo weight).
     fn classify(&self, g: &mut [f32], dc: &[f32], w: usize, h: usize, along_x: bool) -> Vec<f32> {
         let raw = g.to_vec();
         let mut weight = vec![0.0f32; g.len()];

@@ -22,7 +22,7 @@ pub trait NormalsEstimator: Send + Sync {
     fn name(&self) -> &str;
     /// Normals of every pixel of a scene photo, good enough for the light fit.
     fn scene_normals(&self, image: &Rgb, shading: &Plane) -> Result<Normals>;
-    /// Normals of the object selected by the soft `mask` ([0,1]); outside the
+    /// Normals of the object selected by the soft `mask` (\[0,1\]); outside the
     /// mask the values are scene normals of the surroundings.
     fn object_normals(&self, image: &Rgb, shading: &Plane, mask: &Plane) -> Result<Normals>;
 }

@@ -32,7 +32,7 @@ pub trait AlbedoHarmonizer: Send + Sync {
     /// A short name for logs and the status bar.
     fn name(&self) -> &str;
     /// The edit for the object selected by the soft `mask` in the working
-    /// crop's albedo `albedo` (linear RGB), moved `strength` in [0,1] of the
+    /// crop's albedo `albedo` (linear RGB), moved `strength` in \[0,1\] of the
     /// way from the identity.
     fn estimate(&self, albedo: &Rgb, mask: &Plane, strength: f32) -> Result<AlbedoEdit>;
 }
@@ -284,7 +284,7 @@ pub fn analyse_object_steps<E: From<Error>>(
 /// How the object's albedo is edited.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum AlbedoMode {
-    /// Estimated from statistics, moved `strength` in [0,1] of the way.
+    /// Estimated from statistics, moved `strength` in \[0,1\] of the way.
     Auto { strength: f32 },
     /// Set by hand.
     Manual(AlbedoEdit),

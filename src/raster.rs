@@ -115,7 +115,7 @@ impl Raster {
         out
     }
 
-    /// The alpha channel in [0,1], if the image has one.
+    /// The alpha channel in \[0,1\], if the image has one.
     #[must_use]
     pub fn alpha(&self) -> Option<Plane> {
         let (w, h) = (self.width(), self.height());
@@ -141,7 +141,7 @@ impl Raster {
     /// Rewrites pixels of `rect` in linear light: `f(x, y, linear)` returns the
     /// new linear value, or `None` to leave the stored value untouched (so
     /// untouched pixels stay byte-identical). Alpha is never changed. Values
-    /// are clamped to [0,1] for 8/16-bit storage and to >= 0 for float.
+    /// are clamped to \[0,1\] for 8/16-bit storage and to >= 0 for float.
     pub fn modify_linear(
         &mut self,
         rect: Rect,

@@ -10,7 +10,7 @@ use crate::light::LightOrigin;
 /// The nine input channels of the paper's re-shading network, at working resolution.
 #[derive(Clone, Copy, Debug)]
 pub struct ReshadeInput<'a> {
-    /// Soft object mask `a` in [0,1].
+    /// Soft object mask `a` in \[0,1\].
     pub mask: &'a Plane,
     /// The composite with Lambertian shading, `A^c * S~c`, linear RGB.
     pub rgb: &'a Rgb,
@@ -18,7 +18,7 @@ pub struct ReshadeInput<'a> {
     pub lambertian: &'a Plane,
     /// Camera-space normals.
     pub normals: &'a Normals,
-    /// Relative depth in [0,1], larger = closer.
+    /// Relative depth in \[0,1\], larger = closer.
     pub depth: &'a Plane,
     /// Whether the light was estimated or set by the user (the tenth channel).
     pub origin: LightOrigin,
@@ -51,9 +51,9 @@ pub const LIGHT_SET_CHANNEL: &str = "light_set";
 
 /// Encodes the nine channels as the network sees them: planar `f32`
 /// `[9, H, W]` (NCHW without the batch axis), in [`INPUT_CHANNELS`] order:
-/// mask in [0,1]; `A * S~` as linear RGB (not clamped); inverse Lambertian
+/// mask in \[0,1\]; `A * S~` as linear RGB (not clamped); inverse Lambertian
 /// shading `1 / (1 + S~)` in (0,1] (the paper's encoding); normals as
-/// `(n + 1) / 2` in DESIGN §1 camera space; relative depth in [0,1] (1 = near).
+/// `(n + 1) / 2` in DESIGN §1 camera space; relative depth in \[0,1\] (1 = near).
 /// Training data is made from this very function (`--layers` writes it as
 /// `reshade_input.npy`), so training and inference cannot drift.
 #[must_use]

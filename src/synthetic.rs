@@ -55,7 +55,7 @@ pub struct Scene {
     pub shading: Plane,
     /// Camera-space unit normals (x right, y up, z toward the viewer).
     pub normals: Normals,
-    /// Soft coverage of the object in [0,1] (antialiased silhouette).
+    /// Soft coverage of the object in \[0,1\] (antialiased silhouette).
     pub mask: Plane,
     /// The directional light (its length is the strength).
     pub light: Vec3,
@@ -94,7 +94,7 @@ impl SplitMix64 {
     }
 }
 
-/// HSV (all in [0,1]) to RGB.
+/// HSV (all in \[0,1\]) to RGB.
 fn hsv(h: f32, s: f32, v: f32) -> [f32; 3] {
     let h6 = (h.fract() * 6.0).max(0.0);
     let i = h6.floor() as i32 % 6;

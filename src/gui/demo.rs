@@ -38,7 +38,7 @@ fn smooth(t: f32) -> f32 {
     t * t * (3.0 - 2.0 * t)
 }
 
-/// Value noise in [0,1].
+/// Value noise in \[0,1\].
 fn noise(x: f32, y: f32, seed: u64) -> f32 {
     let (xi, yi) = (x.floor() as i64, y.floor() as i64);
     let (fx, fy) = (smooth(x - x.floor()), smooth(y - y.floor()));
@@ -51,7 +51,7 @@ fn noise(x: f32, y: f32, seed: u64) -> f32 {
     top + (bottom - top) * fy
 }
 
-/// The room at `width x height`, linear RGB (values in [0,1]), with its light.
+/// The room at `width x height`, linear RGB (values in \[0,1\]), with its light.
 #[must_use]
 pub fn room(width: usize, height: usize) -> (Rgb, Vec3, f32) {
     let light = Vec3::new(-0.55, 0.45, 0.7).normalize() * 0.85;

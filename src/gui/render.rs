@@ -178,7 +178,7 @@ impl Default for SrgbLut {
 }
 
 impl SrgbLut {
-    /// The 8-bit sRGB code of linear `v` (clamped to [0,1]).
+    /// The 8-bit sRGB code of linear `v` (clamped to \[0,1\]).
     #[inline]
     #[must_use]
     pub fn encode(&self, v: f32) -> u8 {

@@ -18,7 +18,7 @@ pub fn bench_sizes(slot: Slot) -> Vec<usize> {
     }
 }
 
-/// A smooth test input `[channels, side, side]` in [0,1].
+/// A smooth test input `[channels, side, side]` in \[0,1\].
 #[must_use]
 pub fn test_input(channels: usize, height: usize, width: usize) -> Vec<f32> {
     let mut v = Vec::with_capacity(channels * height * width);

@@ -10,7 +10,7 @@
 //! [models.normals]
 //! path = "models/moge2_normals.onnx"  # relative to this file's folder
 //! convention = "opencv"             # relight (x right, y up, z to viewer) | opencv (x right, y down, z away)
-//! range = "signed"                  # signed: [-1,1] | unit: (n+1)/2 in [0,1]
+//! range = "signed"                  # signed: [-1,1] | unit: (n+1)/2 in \[0,1\]
 //! input = "srgb"                    # srgb | linear: how RGB is fed
 //! normalize = "none"                # none | imagenet (mean 0.485 0.456 0.406, std 0.229 0.224 0.225)
 //! size = 768                        # working long side in pixels
@@ -45,10 +45,10 @@ use crate::error::{Error, Result};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum InputEncoding {
-    /// sRGB-encoded values in [0,1], as most networks trained on photos expect.
+    /// sRGB-encoded values in \[0,1\], as most networks trained on photos expect.
     #[default]
     Srgb,
-    /// Linear light in [0,1] (clamped).
+    /// Linear light in \[0,1\] (clamped).
     Linear,
 }
 

@@ -16,7 +16,7 @@
 //! - [`fallback`]: a failing model falls back to the built-in stage with a warning.
 //! - [`stages`]: [`build_stages`], the `Stages` for a configuration.
 //! - [`builtin`]: models embedded in the binary (the shipped re-shader).
-//! - [`bench`], [`npy`]: forward timings, and `.npy` input for `relight infer-npy`.
+//! - [`mod@bench`], [`npy`]: forward timings, and `.npy` input for `relight infer-npy`.
 //!
 //! A front end does:
 //!

@@ -9,9 +9,9 @@
 //!
 //! | slot | input 0 | output 0 |
 //! |---|---|---|
-//! | `intrinsic` | `[1,3,H,W]` RGB in [0,1], sRGB-encoded or linear (`input`) | `[1,1,H,W]` inverse shading `1/(1+S)` (the Careaga-Aksoy intrinsic nets' encoding), or `[1,3,H,W]` linear albedo |
-//! | `normals` | `[1,3,H,W]` RGB in [0,1] (`input`, `normalize`) | `[1,3,H,W]` normals in the declared `convention` and `range` |
-//! | `depth` | `[1,3,H,W]` RGB in [0,1] (`input`, `normalize`) | `[1,1,H,W]` or `[1,H,W]` relative disparity (larger = closer) or depth (`output`) |
+//! | `intrinsic` | `[1,3,H,W]` RGB in \[0,1\], sRGB-encoded or linear (`input`) | `[1,1,H,W]` inverse shading `1/(1+S)` (the Careaga-Aksoy intrinsic nets' encoding), or `[1,3,H,W]` linear albedo |
+//! | `normals` | `[1,3,H,W]` RGB in \[0,1\] (`input`, `normalize`) | `[1,3,H,W]` normals in the declared `convention` and `range` |
+//! | `depth` | `[1,3,H,W]` RGB in \[0,1\] (`input`, `normalize`) | `[1,1,H,W]` or `[1,H,W]` relative disparity (larger = closer) or depth (`output`) |
 //! | `albedo` | `[1,4,H,W]`: composite albedo linear RGB + object mask | `[1,6]`: exposure (stops), white-balance gains r, g, b, saturation, tone-curve exponent |
 //! | `reshade` | `[1,9,H,W]`, [`crate::reshade::INPUT_CHANNELS`] encoded by [`crate::reshade::encode_input`] (the paper's), or `[1,10,H,W]`: the same plus [`crate::reshade::LIGHT_SET_CHANNEL`] (the shipped model) | `[1,1,H,W]` inverse shading `1/(1+S)` |
 

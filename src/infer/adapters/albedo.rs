@@ -1,8 +1,8 @@
 //! The `albedo` slot (albedo harmonizer): a network that predicts the
 //! parameters of the object's albedo edit (paper section 3.1).
 //!
-//! Input `[1, 4, H, W]`: the composite's albedo, linear RGB in [0,1], and
-//! the soft object mask in [0,1], at the slot's working size (256 by
+//! Input `[1, 4, H, W]`: the composite's albedo, linear RGB in \[0,1\], and
+//! the soft object mask in \[0,1\], at the slot's working size (256 by
 //! default), padded to a multiple of 32. Output `[1, 6]` (or `[6]`):
 //! `[exposure (stops), wb_r, wb_g, wb_b, saturation, curve]` as in
 //! [`AlbedoEdit`]: white-balance gains (renormalised to unit luminance),

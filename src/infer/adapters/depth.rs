@@ -1,11 +1,11 @@
 //! The `depth` slot: relative depth from RGB (Depth Anything V2 / MiDaS style).
 //!
-//! Input `[1, 3, H, W]` RGB in [0,1] (`input`, `normalize`; Depth Anything
+//! Input `[1, 3, H, W]` RGB in \[0,1\] (`input`, `normalize`; Depth Anything
 //! V2 wants `normalize = "imagenet"` and `multiple = 14`). Output
 //! `[1, 1, H, W]` or `[1, H, W]`: relative disparity, larger = closer
 //! (`output = "disparity"`, the default, as MiDaS and Depth Anything V2
 //! output), or depth, larger = farther (`output = "depth"`, inverted as
-//! `1 / d`). The result is normalised to [0,1] per image (DESIGN §1): 1 is
+//! `1 / d`). The result is normalised to \[0,1\] per image (DESIGN §1): 1 is
 //! the nearest pixel, 0 the farthest, 0.5 everywhere when flat.
 //!
 //! With `normals_from_depth = true` and no normals model, the normals slot
@@ -26,7 +26,7 @@ use crate::resample::resize_plane;
 /// Default depth range, as a fraction of the long side, for [`DepthNormals`].
 pub const DEFAULT_RELIEF: f32 = 0.5;
 
-/// Rescales `p` to [0,1] (min to 0, max to 1); a flat plane becomes 0.5.
+/// Rescales `p` to \[0,1\] (min to 0, max to 1); a flat plane becomes 0.5.
 #[must_use]
 pub fn normalise_unit(p: &Plane) -> Plane {
     let (lo, hi) = p.min_max();
@@ -62,7 +62,7 @@ impl OnnxDepth {
         }
     }
 
-    /// Relative depth of `image` in [0,1], larger = closer, at its size.
+    /// Relative depth of `image` in \[0,1\], larger = closer, at its size.
     pub fn predict(&self, image: &Rgb) -> Result<Plane> {
         let t = encode_rgb(image, self.encoding, self.normalize);
         let out = self.runner.run_working(&t)?;
@@ -95,7 +95,7 @@ pub struct DepthNormals {
 }
 
 impl DepthNormals {
-    /// Normals from `depth`, its [0,1] range spanning `relief` of the long side.
+    /// Normals from `depth`, its \[0,1\] range spanning `relief` of the long side.
     #[must_use]
     pub fn new(depth: Arc<OnnxDepth>, relief: f32) -> Self {
         let name = format!("normals from depth ({})", depth.name);

@@ -1,12 +1,12 @@
 //! The `intrinsic` slot: a network that splits RGB into albedo and shading.
 //!
-//! Input `[1, 3, H, W]` RGB in [0,1] (`input = "srgb"` by default or
+//! Input `[1, 3, H, W]` RGB in \[0,1\] (`input = "srgb"` by default or
 //! `"linear"`; optional ImageNet `normalize`). Output, chosen by its channel count:
 //!
 //! - `[1, 1, H, W]`: grey **inverse shading** `x = 1/(1+S)` in (0,1], the
 //!   encoding of Careaga and Aksoy's intrinsic networks (the paper's
 //!   checkpoints converted to ONNX); `S = 1/x - 1`;
-//! - `[1, 3, H, W]`: linear albedo in [0,1]; the shading is then
+//! - `[1, 3, H, W]`: linear albedo in \[0,1\]; the shading is then
 //!   `luminance(I) / luminance(A)`.
 //!
 //! Whichever it is, the result obeys the pipeline's invariant
@@ -33,7 +33,7 @@ pub struct OnnxIntrinsic {
 }
 
 /// Albedo and shading from `image` and a shading estimate of its size,
-/// with `albedo * shading == image` and albedo in [0,1].
+/// with `albedo * shading == image` and albedo in \[0,1\].
 #[must_use]
 pub fn split_with_shading(image: &Rgb, shading: &Plane) -> Intrinsic {
     let s = image.zip_map(shading, |p, s| {

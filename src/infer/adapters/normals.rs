@@ -1,6 +1,6 @@
 //! The `normals` slot: a network that maps RGB to camera-space normals.
 //!
-//! Input `[1, 3, H, W]` RGB in [0,1] (`input = "srgb"` by default, or
+//! Input `[1, 3, H, W]` RGB in \[0,1\] (`input = "srgb"` by default, or
 //! `"linear"`; optional ImageNet `normalize`). Output `[1, 3, H, W]` normals
 //! in the configured axes and range, converted to relight's camera space
 //! (x right, y up, z toward the viewer) and renormalised:

@@ -2,7 +2,7 @@
 //!
 //! Input: `[1, 9, H, W]` made by [`crate::reshade::encode_input`] (mask;
 //! `A * S~` linear RGB; inverse Lambertian shading `1/(1+S~)`; normals
-//! `(n+1)/2`; depth in [0,1]), or `[1, 10, H, W]` for a model that declares
+//! `(n+1)/2`; depth in \[0,1\]), or `[1, 10, H, W]` for a model that declares
 //! ten inputs: the same plus [`crate::reshade::LIGHT_SET_CHANNEL`]. Output:
 //! `[1, 1, H, W]` inverse shading `1/(1+S)`, decoded by
 //! [`crate::reshade::decode_inverse_shading`]. H and W multiples of 32
