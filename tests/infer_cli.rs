@@ -315,6 +315,8 @@ fn both_backends_agree_on_every_fixture() {
         ("reshade_identity.onnx", 9),
         ("reshade_conv.onnx", 9),
         ("reshade_light_set.onnx", 10),
+        // tract plans this one per size only (src/infer/tract.rs).
+        ("reshade_skip_odd.onnx", 9),
         ("normals_opencv.onnx", 3),
         ("intrinsic_half.onnx", 3),
         ("depth_mean.onnx", 3),

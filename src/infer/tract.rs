@@ -12,6 +12,14 @@
 //! [`MAX_PLANS`] most recently used are kept. The symbolic plan, built at
 //! load, is what checks the model (unsupported operators, shapes that do
 //! not infer) and serves any shape whose concrete plan fails to build.
+//!
+//! Some models tract cannot analyse for symbolic sizes but runs at every
+//! concrete one (a U-Net whose stride-2 convolutions pad symmetrically:
+//! tract does not simplify `(32h-1)/2+1` to `16h` at the skip
+//! concatenation; ONNX Runtime does not care). Such a model is accepted when
+//! a plan for a probe shape builds, its dynamic dims set to [`PROBE_SIDE`]
+//! (batch 1); its sizes are then planned one by one, and a size that cannot
+//! be planned is a forward-pass error (the stage falls back to its built-in).
 
 use std::sync::{Arc, Mutex};
 
@@ -24,12 +32,18 @@ use super::session::TensorInfo;
 /// size meets at most 16 shapes: 8 short sides per orientation).
 pub const MAX_PLANS: usize = 16;
 
+/// The probe's spatial size for models tract cannot analyse symbolically:
+/// 224 is a multiple of 32 (five stride-2 levels) and of 14 (ViT patches).
+pub const PROBE_SIDE: usize = 224;
+
 type Plan = Arc<TypedSimplePlan>;
 
 /// A parsed model and its plans.
 pub struct TractModel {
     model: InferenceModel,
-    symbolic: Plan,
+    /// The plan for the declared, symbolic sizes; `None` when tract could
+    /// only plan concrete sizes (the probe's).
+    symbolic: Option<Plan>,
     /// Most recently used last.
     plans: Mutex<Vec<(Vec<usize>, Plan)>>,
     inputs: Vec<TensorInfo>,
@@ -62,15 +76,29 @@ impl TractModel {
         let symbolic = model
             .clone()
             .into_optimized()
-            .and_then(|m| m.into_runnable())
-            .map_err(|e| format!("{e:#}"))?;
+            .and_then(|m| m.into_runnable());
+        let (symbolic, plans) = match symbolic {
+            Ok(plan) => (Some(plan), Vec::new()),
+            Err(e) => {
+                let reason = format!("{e:#}");
+                let probe = inputs.first().and_then(probe_shape).ok_or(reason.clone())?;
+                let plan = concrete_plan(&model, &probe).map_err(|_| reason)?;
+                (None, vec![(probe, plan)])
+            }
+        };
         Ok(Self {
             model,
             symbolic,
-            plans: Mutex::new(Vec::new()),
+            plans: Mutex::new(plans),
             inputs,
             outputs,
         })
+    }
+
+    /// Whether tract planned the model for symbolic sizes (else only per size).
+    #[must_use]
+    pub fn has_symbolic_plan(&self) -> bool {
+        self.symbolic.is_some()
     }
 
     /// Declared inputs (graph inputs that are not initializers), in order.
@@ -99,7 +127,7 @@ impl TractModel {
         shape: &[usize],
     ) -> std::result::Result<(Vec<usize>, Vec<f32>), String> {
         let input = Tensor::from_shape(shape, data).map_err(|e| format!("{e:#}"))?;
-        let plan = self.plan(shape);
+        let plan = self.plan(shape)?;
         let mut out = plan
             .run(tvec![TValue::from(input)])
             .map_err(|e| format!("{e:#}"))?;
@@ -122,24 +150,23 @@ impl TractModel {
     }
 
     /// The plan for `shape`: a kept one, a new concrete one, or the symbolic
-    /// plan when a concrete one cannot be built (kept too, so it is tried once).
-    fn plan(&self, shape: &[usize]) -> Plan {
+    /// plan when a concrete one cannot be built (kept too, so it is tried
+    /// once); an error when neither exists.
+    fn plan(&self, shape: &[usize]) -> std::result::Result<Plan, String> {
         if let Ok(mut plans) = self.plans.lock() {
             if let Some(i) = plans.iter().position(|(s, _)| s == shape) {
                 let entry = plans.remove(i);
                 let plan = entry.1.clone();
                 plans.push(entry);
-                return plan;
+                return Ok(plan);
             }
         }
         // Built outside the lock: another thread may run a kept shape meanwhile.
-        let plan = self
-            .model
-            .clone()
-            .with_input_fact(0, InferenceFact::dt_shape(f32::datum_type(), shape))
-            .and_then(|m| m.into_optimized())
-            .and_then(|m| m.into_runnable())
-            .unwrap_or_else(|_| self.symbolic.clone());
+        let plan = match (concrete_plan(&self.model, shape), &self.symbolic) {
+            (Ok(plan), _) => plan,
+            (Err(_), Some(symbolic)) => symbolic.clone(),
+            (Err(e), None) => return Err(format!("tract cannot plan this size ({e})")),
+        };
         if let Ok(mut plans) = self.plans.lock() {
             if !plans.iter().any(|(s, _)| s == shape) {
                 if plans.len() >= MAX_PLANS {
@@ -148,8 +175,32 @@ impl TractModel {
                 plans.push((shape.to_vec(), plan.clone()));
             }
         }
-        plan
+        Ok(plan)
     }
+}
+
+/// An optimised plan for input 0 at exactly `shape`.
+fn concrete_plan(model: &InferenceModel, shape: &[usize]) -> std::result::Result<Plan, String> {
+    model
+        .clone()
+        .with_input_fact(0, InferenceFact::dt_shape(f32::datum_type(), shape))
+        .and_then(|m| m.into_optimized())
+        .and_then(|m| m.into_runnable())
+        .map_err(|e| format!("{e:#}"))
+}
+
+/// The probe shape for `input`: a dynamic first dim (batch) 1, other
+/// dynamic dims [`PROBE_SIDE`]; `None` when the rank is unknown.
+fn probe_shape(input: &TensorInfo) -> Option<Vec<usize>> {
+    if input.shape.is_empty() {
+        return None;
+    }
+    let dims = input.shape.iter().enumerate().map(|(i, &d)| match d {
+        d if d >= 0 => d as usize,
+        _ if i == 0 => 1,
+        _ => PROBE_SIDE,
+    });
+    Some(dims.collect())
 }
 
 /// The graph's declared inputs (initializers excluded, as ONNX Runtime
@@ -254,10 +305,8 @@ mod tests {
         let (out_shape, fast) = m.run(&data, &shape).expect("runs");
         assert_eq!(out_shape, vec![1, 1, 64, 96]);
         let t = Tensor::from_shape(&shape, &data).expect("tensor");
-        let slow = m
-            .symbolic
-            .run(tvec![TValue::from(t)])
-            .expect("symbolic runs");
+        let symbolic = m.symbolic.as_ref().expect("conv analyses symbolically");
+        let slow = symbolic.run(tvec![TValue::from(t)]).expect("symbolic runs");
         let slow = slow[0].to_plain_array_view::<f32>().expect("f32");
         let worst = fast
             .iter()
@@ -292,6 +341,31 @@ mod tests {
             !kept.iter().any(|(s, _)| s[2] == 32),
             "the least recently used shape was dropped"
         );
+    }
+
+    #[test]
+    fn a_model_tract_cannot_analyse_symbolically_runs_per_size() {
+        let m = fixture("reshade_skip_odd.onnx");
+        assert!(
+            !m.has_symbolic_plan(),
+            "the fixture defeats symbolic analysis"
+        );
+        assert_eq!(m.plan_count(), 1, "the probe's plan is kept");
+        for (h, w) in [(64, 96), (256, 192), (PROBE_SIDE, PROBE_SIDE)] {
+            let shape = [1, 9, h, w];
+            let (out_shape, out) = m.run(&input(&shape), &shape).expect("runs");
+            assert_eq!(out_shape, vec![1, 1, h, w]);
+            assert!(
+                out.iter().all(|v| (0.0..=1.0).contains(v)),
+                "sigmoid output"
+            );
+        }
+        assert_eq!(m.plan_count(), 3, "the probe size reused its plan");
+        let shape = [1, 9, 65, 64];
+        let err = m
+            .run(&input(&shape), &shape)
+            .expect_err("odd height cannot concatenate");
+        assert!(err.contains("cannot plan this size"), "{err}");
     }
 
     #[test]
