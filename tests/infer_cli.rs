@@ -253,6 +253,20 @@ fn models_lists_slots_contracts_and_benchmarks() {
         out.contains("256x256") && out.contains("512x512") && out.contains("1024x1024"),
         "{out}"
     );
+    let odd = format!("reshade={}", s(&fixture("reshade_skip_odd.onnx")));
+    let o = relight(&["--backend", "tract", "--model", &odd, "models"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains("status: ok") && out.contains("plans each input size"),
+        "{out}"
+    );
+    let o = relight(&["--backend", "tract", "--model", &m, "models"]);
+    assert!(
+        !stdout(&o).contains("plans each input size"),
+        "{}",
+        stdout(&o)
+    );
     let w = format!("reshade={}", s(&fixture("wrong_channels.onnx")));
     let o = relight(&["--backend", "tract", "--model", &w, "models"]);
     assert_eq!(o.status.code(), Some(1));

@@ -72,6 +72,12 @@ pub fn models_cmd(a: &ModelsArgs, cfg: &Config, flag: Option<BackendChoice>) -> 
                 println!("  output: {t}");
             }
             println!("  provider: {}", m.provider());
+            if m.planned_per_size_only() {
+                println!(
+                    "  note: tract cannot analyse this model for symbolic sizes; it plans each \
+                     input size on first use, and a size it cannot plan falls back to the built-in"
+                );
+            }
         }
         match &s.error {
             Some(e) => {

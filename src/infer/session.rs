@@ -199,6 +199,13 @@ impl Model {
         &self.outputs
     }
 
+    /// Whether the model runs on tract with plans for concrete sizes only
+    /// (tract could not analyse it for symbolic sizes; see [`super::tract`]).
+    #[must_use]
+    pub fn planned_per_size_only(&self) -> bool {
+        matches!(&self.engine, Engine::Tract(m) if !m.has_symbolic_plan())
+    }
+
     /// The execution provider the session runs on (`CPU`, `CUDA`, ...).
     #[must_use]
     pub fn provider(&self) -> &'static str {
