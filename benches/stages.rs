@@ -1,7 +1,8 @@
 //! Per-stage timings (DESIGN §2) on generated inputs: each stage at 1 MP, the
 //! light fit at 512x384, and `harmonize` end to end on a 2000x1333 composite
 //! (the shared real `cone_chair` composite when `../shared/examples` exists,
-//! else a generated one). Run with `cargo bench --bench stages`.
+//! else a generated one), and the editor's per-drag-frame preview on a 1 MP
+//! crop. Run with `cargo bench --bench stages`.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -157,5 +158,36 @@ fn end_to_end(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, stages_at_1mp, light_fit, end_to_end);
+/// The editor's fast path per drag frame (`gui::render::preview`: Lambertian
+/// shading, recombination, display encoding of three panes) on a 1 MP crop,
+/// without the texture upload and rendering that `relight gui --bench-drag`
+/// adds.
+fn editor_preview(c: &mut Criterion) {
+    use relight::gui::edit::LightEdit;
+    use relight::gui::render::{preview, SrgbLut};
+    let (w, h) = (1224, 816);
+    let (img, mask) = scene(w, h);
+    let rect = Rect {
+        x: 0,
+        y: 0,
+        width: w,
+        height: h,
+    };
+    let object = relight::pipeline::analyse_object_linear(&Stages::default(), rect, img, mask)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let light = LightEdit::from_light(&Light {
+        direction: Vec3::new(0.4, 0.5, 0.77).normalize(),
+        ambient: 0.3,
+    });
+    let lut = SrgbLut::default();
+    let albedo = object.intrinsic.albedo.clone();
+    let mut g = c.benchmark_group("editor");
+    g.sample_size(20);
+    g.bench_function("drag preview 1224x816 (1 MP crop)", |b| {
+        b.iter(|| black_box(preview(&object, &light, &albedo, None, 1.0, &lut)))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, stages_at_1mp, light_fit, end_to_end, editor_preview);
 criterion_main!(benches);

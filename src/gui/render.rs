@@ -159,17 +159,18 @@ pub fn relit(
 }
 
 /// Display encoding: linear light to 8-bit sRGB through a table indexed by
-/// `sqrt(v)` (fine steps in the shadows, no `powf` per pixel).
+/// `v` itself (no `powf` or `sqrt` per pixel). 16384 steps: near black,
+/// where sRGB is steepest, one step is 0.2 of an 8-bit code.
 pub struct SrgbLut {
     table: Vec<u8>,
 }
 
 impl Default for SrgbLut {
     fn default() -> Self {
-        const N: usize = 4096;
+        const N: usize = 16384;
         let table = (0..N)
             .map(|i| {
-                let v = (i as f32 / (N - 1) as f32).powi(2);
+                let v = i as f32 / (N - 1) as f32;
                 crate::color::encode_u8(crate::color::Transfer::Srgb, v)
             })
             .collect();
@@ -182,7 +183,7 @@ impl SrgbLut {
     #[inline]
     #[must_use]
     pub fn encode(&self, v: f32) -> u8 {
-        let i = (v.clamp(0.0, 1.0).sqrt() * (self.table.len() - 1) as f32 + 0.5) as usize;
+        let i = (v.clamp(0.0, 1.0) * (self.table.len() - 1) as f32 + 0.5) as usize;
         self.table[i.min(self.table.len() - 1)]
     }
 }
@@ -246,10 +247,14 @@ pub fn preview(
                     [0, 1, 2].map(|k| hc[k] * s * (a * t[k] + 1.0 - a))
                 };
                 crow[x] = [lut.encode(px[0]), lut.encode(px[1]), lut.encode(px[2]), 255];
-                let g = lut.encode(s * shading_gain);
+                let gl = lut.encode(sl * shading_gain);
+                let g = if refined.is_some() {
+                    lut.encode(s * shading_gain)
+                } else {
+                    gl
+                };
                 srow[x] = [g, g, g, 255];
-                let g = lut.encode(sl * shading_gain);
-                lrow[x] = [g, g, g, 255];
+                lrow[x] = [gl, gl, gl, 255];
             }
         });
     PreviewPixels {
