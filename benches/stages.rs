@@ -189,5 +189,11 @@ fn editor_preview(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, stages_at_1mp, light_fit, end_to_end, editor_preview);
+criterion_group!(
+    benches,
+    stages_at_1mp,
+    light_fit,
+    end_to_end,
+    editor_preview
+);
 criterion_main!(benches);

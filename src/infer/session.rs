@@ -136,7 +136,7 @@ impl Model {
         let env = backend::environment()?;
         let kind = backend::active().map(|b| b.kind);
         if kind == Some(BackendKind::Tract) {
-            let model = TractModel::from_bytes(bytes).map_err(|e| {
+            let loaded = TractModel::from_bytes(bytes).map_err(|e| {
                 model_error(
                     source,
                     format!("is not a valid ONNX model or uses unsupported operators ({e})"),
@@ -144,9 +144,9 @@ impl Model {
             })?;
             return Ok(Self {
                 source: source.to_owned(),
-                inputs: model.inputs().to_vec(),
-                outputs: model.outputs().to_vec(),
-                engine: Engine::Tract(model),
+                inputs: loaded.inputs,
+                outputs: loaded.outputs,
+                engine: Engine::Tract(loaded.model),
                 provider: "CPU",
             });
         }

@@ -46,16 +46,25 @@ pub struct TractModel {
     symbolic: Option<Plan>,
     /// Most recently used last.
     plans: Mutex<Vec<(Vec<usize>, Plan)>>,
-    inputs: Vec<TensorInfo>,
-    outputs: Vec<TensorInfo>,
+}
+
+/// A loaded model and the tensors its graph declares: inputs (initializers
+/// excluded, as ONNX Runtime reports them) and outputs, in order.
+#[derive(Debug)]
+pub struct Loaded {
+    /// The model, ready to run.
+    pub model: TractModel,
+    /// Declared inputs.
+    pub inputs: Vec<TensorInfo>,
+    /// Declared outputs.
+    pub outputs: Vec<TensorInfo>,
 }
 
 impl std::fmt::Debug for TractModel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let plans = self.plans.lock().map_or(0, |p| p.len());
         f.debug_struct("TractModel")
-            .field("inputs", &self.inputs)
-            .field("outputs", &self.outputs)
+            .field("symbolic", &self.symbolic.is_some())
             .field("plans", &plans)
             .finish_non_exhaustive()
     }
@@ -64,7 +73,7 @@ impl std::fmt::Debug for TractModel {
 impl TractModel {
     /// Parses and checks an ONNX model. The error is tract's reason, for
     /// the caller to put in its message.
-    pub fn from_bytes(bytes: &[u8]) -> std::result::Result<Self, String> {
+    pub fn from_bytes(bytes: &[u8]) -> std::result::Result<Loaded, String> {
         let onnx = tract_onnx::onnx();
         let proto = onnx
             .proto_model_for_read(&mut &bytes[..])
@@ -86,10 +95,13 @@ impl TractModel {
                 (None, vec![(probe, plan)])
             }
         };
-        Ok(Self {
+        let model = Self {
             model,
             symbolic,
             plans: Mutex::new(plans),
+        };
+        Ok(Loaded {
+            model,
             inputs,
             outputs,
         })
@@ -99,18 +111,6 @@ impl TractModel {
     #[must_use]
     pub fn has_symbolic_plan(&self) -> bool {
         self.symbolic.is_some()
-    }
-
-    /// Declared inputs (graph inputs that are not initializers), in order.
-    #[must_use]
-    pub fn inputs(&self) -> &[TensorInfo] {
-        &self.inputs
-    }
-
-    /// Declared outputs, in order.
-    #[must_use]
-    pub fn outputs(&self) -> &[TensorInfo] {
-        &self.outputs
     }
 
     /// Plans currently kept (for tests).
@@ -203,8 +203,7 @@ fn probe_shape(input: &TensorInfo) -> Option<Vec<usize>> {
     Some(dims.collect())
 }
 
-/// The graph's declared inputs (initializers excluded, as ONNX Runtime
-/// reports them) and outputs.
+/// The graph's declared inputs (initializers excluded) and outputs.
 fn declared(graph: &pb::GraphProto) -> (Vec<TensorInfo>, Vec<TensorInfo>) {
     let initializers: std::collections::HashSet<&str> =
         graph.initializer.iter().map(|t| t.name.as_str()).collect();
@@ -272,12 +271,16 @@ fn element_name(code: i32) -> String {
 mod tests {
     use super::*;
 
-    fn fixture(name: &str) -> TractModel {
+    fn load(name: &str) -> Loaded {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("tests/fixtures/models")
             .join(name);
         let bytes = std::fs::read(&path).expect("fixture present");
         TractModel::from_bytes(&bytes).expect("fixture loads")
+    }
+
+    fn fixture(name: &str) -> TractModel {
+        load(name).model
     }
 
     fn input(shape: &[usize]) -> Vec<f32> {
@@ -289,12 +292,12 @@ mod tests {
 
     #[test]
     fn declares_the_graph_inputs_without_initializers() {
-        let m = fixture("reshade_conv.onnx");
-        assert_eq!(m.inputs().len(), 1, "weights are initializers, not inputs");
-        let i = &m.inputs()[0];
+        let m = load("reshade_conv.onnx");
+        assert_eq!(m.inputs.len(), 1, "weights are initializers, not inputs");
+        let i = &m.inputs[0];
         assert_eq!((i.name.as_str(), i.element.as_str()), ("input", "float32"));
         assert_eq!(i.shape, vec![1, 9, -1, -1], "symbolic dims read as dynamic");
-        assert_eq!(m.outputs()[0].name, "inv_shading");
+        assert_eq!(m.outputs[0].name, "inv_shading");
     }
 
     #[test]
