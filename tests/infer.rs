@@ -84,15 +84,16 @@ impl Scene {
 
 #[test]
 fn reshade_affine_gives_the_predicted_shading() {
-    let r = OnnxReshader::new(runner(
-        Slot::Reshade,
-        "reshade_affine.onnx",
-        &SlotConfig::default(),
-    ));
+    let r = reshader("reshade_affine.onnx");
     let sc = scene(50, 30);
     let out = r.reshade(&sc.input()).unwrap();
     assert_eq!((out.width, out.height), (50, 30));
     assert_refined(&out, &sc, |inv| 0.5 * inv + 0.25, "affine");
+}
+
+/// The fixture `name` as the re-shading slot's ONNX reshader, default settings.
+fn reshader(name: &str) -> OnnxReshader {
+    OnnxReshader::new(runner(Slot::Reshade, name, &SlotConfig::default()))
 }
 
 /// `out` is `1/x - 1` with `x = net(1/(1+S~))` at every pixel of `sc`.
@@ -105,11 +106,7 @@ fn assert_refined(out: &Plane, sc: &Scene, net: impl Fn(f32) -> f32, what: &str)
 
 #[test]
 fn a_ten_input_reshader_is_told_where_the_light_came_from() {
-    let r = OnnxReshader::new(runner(
-        Slot::Reshade,
-        "reshade_light_set.onnx",
-        &SlotConfig::default(),
-    ));
+    let r = reshader("reshade_light_set.onnx");
     let sc = scene(50, 30);
     for (origin, flag) in [(LightOrigin::Estimated, 0.0), (LightOrigin::Set, 1.0)] {
         let out = r
@@ -318,11 +315,7 @@ fn broken_model_files_are_clean_errors() {
 
 #[test]
 fn nan_output_falls_back_with_a_warning() {
-    let nan = OnnxReshader::new(runner(
-        Slot::Reshade,
-        "reshade_nan.onnx",
-        &SlotConfig::default(),
-    ));
+    let nan = reshader("reshade_nan.onnx");
     let warnings = Warnings::default();
     let primary: Arc<dyn Reshader> = Arc::new(nan);
     let f = Fallback::new(

@@ -588,7 +588,7 @@ impl EditorApp {
     /// (its level may be corrected) or the user's (its level is kept): the
     /// user's once its direction, strength or ambient differ from the value
     /// last taken from an estimate (moving the object keeps it an estimate;
-    /// undo or "Reset light" make it one again; colours do not count, they
+    /// undo or "Reset to estimate" make it one again; colours do not count, they
     /// tint the result outside the network). A project keeps the origin it was saved with.
     #[must_use]
     pub fn light_origin(&self) -> LightOrigin {

@@ -135,13 +135,14 @@ impl Model {
     pub fn from_bytes(bytes: &[u8], source: &Path) -> Result<Self> {
         let env = backend::environment()?;
         let kind = backend::active().map(|b| b.kind);
+        let invalid = |e: &dyn std::fmt::Display| {
+            model_error(
+                source,
+                format!("is not a valid ONNX model or uses unsupported operators ({e})"),
+            )
+        };
         if kind == Some(BackendKind::Tract) {
-            let loaded = TractModel::from_bytes(bytes).map_err(|e| {
-                model_error(
-                    source,
-                    format!("is not a valid ONNX model or uses unsupported operators ({e})"),
-                )
-            })?;
+            let loaded = TractModel::from_bytes(bytes).map_err(|e| invalid(&e))?;
             return Ok(Self {
                 source: source.to_owned(),
                 inputs: loaded.inputs,
@@ -156,12 +157,7 @@ impl Model {
             .with_optimization_level(GraphOptimizationLevel::Level3)
             .unwrap_or_else(|e| e.recover());
         let (mut builder, provider) = super::ep::register(builder);
-        let session = builder.commit_from_memory(bytes).map_err(|e| {
-            model_error(
-                source,
-                format!("is not a valid ONNX model or uses unsupported operators ({e})"),
-            )
-        })?;
+        let session = builder.commit_from_memory(bytes).map_err(|e| invalid(&e))?;
         let inputs = session
             .inputs()
             .iter()

@@ -90,7 +90,9 @@ impl TractModel {
             Ok(plan) => (Some(plan), Vec::new()),
             Err(e) => {
                 let reason = format!("{e:#}");
-                let probe = inputs.first().and_then(probe_shape).ok_or(reason.clone())?;
+                let Some(probe) = inputs.first().and_then(probe_shape) else {
+                    return Err(reason);
+                };
                 let plan = concrete_plan(&model, &probe).map_err(|_| reason)?;
                 (None, vec![(probe, plan)])
             }
