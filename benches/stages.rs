@@ -95,7 +95,7 @@ fn stages_at_1mp(c: &mut Criterion) {
     g.bench_function("full-res output (guided upsampling)", |b| {
         b.iter(|| {
             let mut r = raster.clone();
-            apply_change(&mut r, &mask, &change, Transfer::Srgb);
+            apply_change(&mut r, &mask, &change, None, Transfer::Srgb);
             r
         })
     });

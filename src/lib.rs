@@ -3,7 +3,7 @@
 //!
 //! The pipeline splits images into albedo and shading ([`intrinsic`]), fits a
 //! directional + ambient light to the background ([`light`]), renders Lambertian
-//! shading for the object ([`shading`]), refines it ([`reshade`]), matches the
+//! shading for the object ([`shading`]), refines it ([`reshade`]), casts its shadow ([`shadow`]), matches the
 //! object's albedo colours ([`harmonize`]) and recombines at full resolution
 //! ([`compose`], [`output`]). [`pipeline`] runs the stages in order; the CLI and
 //! the editor are thin front ends over it. [`infer`] runs ONNX models in the
@@ -30,6 +30,7 @@ pub mod raster;
 pub mod resample;
 pub mod reshade;
 pub mod shading;
+pub mod shadow;
 pub mod synthetic;
 
 pub use error::{Error, Result};

@@ -12,6 +12,7 @@ use crate::color::{luminance, Transfer};
 use crate::filter::guided_coefficients;
 use crate::raster::Raster;
 use crate::resample::sample_bilinear;
+use crate::shadow::ShadowLayer;
 
 /// Offset inside the logarithms, in linear units, so black pixels stay finite.
 const LOG_EPS: f32 = 1e-3;
@@ -31,13 +32,23 @@ pub struct ObjectChange {
 const RADIUS: usize = 2;
 const EPS: f32 = 0.01;
 
-/// Applies `change` to `raster` under the full-resolution `mask`.
-pub fn apply_change(raster: &mut Raster, mask: &Plane, change: &ObjectChange, transfer: Transfer) {
+/// Applies `change` to `raster` under the full-resolution `mask`, and the
+/// `shadow` (if any) to the background's share of every pixel it reaches:
+/// `out = I * ((1 - a) * (1 - darkening) + a * ratio)`. Pixels with `a = 0`
+/// that the shadow does not reach are never touched.
+pub fn apply_change(
+    raster: &mut Raster,
+    mask: &Plane,
+    change: &ObjectChange,
+    shadow: Option<&ShadowLayer>,
+    transfer: Transfer,
+) {
     let rect = change.rect;
     let (lw, lh) = (change.ratio.width, change.ratio.height);
     if lw == 0 || lh == 0 || rect.width == 0 || rect.height == 0 {
         return;
     }
+    let region = shadow.map_or(rect, |s| union(rect, s.rect));
     let same_size = (lw, lh) == (rect.width, rect.height);
     let guide = change.original.map(|p| (luminance(p) + LOG_EPS).ln());
     let coeffs: Vec<(Plane, Plane)> = (0..3)
@@ -48,10 +59,15 @@ pub fn apply_change(raster: &mut Raster, mask: &Plane, change: &ObjectChange, tr
         .collect();
     let sx = lw as f32 / rect.width as f32;
     let sy = lh as f32 / rect.height as f32;
-    raster.modify_linear(rect, transfer, |x, y, p| {
-        let a = mask.get(x, y);
+    let inside = |x: usize, y: usize| {
+        x >= rect.x && y >= rect.y && x < rect.x + rect.width && y < rect.y + rect.height
+    };
+    raster.modify_linear(region, transfer, |x, y, p| {
+        let a = if inside(x, y) { mask.get(x, y) } else { 0.0 };
+        let dark = shadow.and_then(|s| s.darkening_at(x, y));
         if a <= 0.0 {
-            return None;
+            let d = dark?;
+            return Some([0, 1, 2].map(|c| p[c] * (1.0 - d[c])));
         }
         let ratio = if same_size {
             change.ratio.get(x - rect.x, y - rect.y)
@@ -65,8 +81,24 @@ pub fn apply_change(raster: &mut Raster, mask: &Plane, change: &ObjectChange, tr
                 (sample_bilinear(ca, lx, ly) * g + sample_bilinear(cb, lx, ly)).exp()
             })
         };
-        Some([0, 1, 2].map(|c| p[c] * (1.0 - a + a * ratio[c])))
+        let d = dark.unwrap_or([0.0; 3]);
+        Some([0, 1, 2].map(|c| p[c] * ((1.0 - a) * (1.0 - d[c]) + a * ratio[c])))
     });
+}
+
+/// The smallest rectangle holding both.
+#[must_use]
+pub fn union(a: Rect, b: Rect) -> Rect {
+    let x0 = a.x.min(b.x);
+    let y0 = a.y.min(b.y);
+    let x1 = (a.x + a.width).max(b.x + b.width);
+    let y1 = (a.y + a.height).max(b.y + b.height);
+    Rect {
+        x: x0,
+        y: y0,
+        width: x1 - x0,
+        height: y1 - y0,
+    }
 }
 
 /// The ratio `new / old` per channel with the logarithm offset, for building an [`ObjectChange`].
@@ -108,6 +140,7 @@ mod tests {
                 ratio,
                 original: low,
             },
+            None,
             Transfer::Srgb,
         );
         let lin = raster.to_linear(Transfer::Srgb);

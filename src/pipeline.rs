@@ -24,6 +24,7 @@ use crate::raster::Raster;
 use crate::resample::{fit_within, resize_plane, resize_rgb};
 use crate::reshade::{NoReshade, ReshadeInput, Reshader};
 use crate::shading::lambertian_composite;
+use crate::shadow::{Caster, Ground, LightColors, ShadowLayer, ShadowSettings};
 
 /// A method that estimates the object's albedo edit (paper section 3.1)
 /// for [`AlbedoMode::Auto`]. The built-in is [`StatisticsHarmonizer`]; the
@@ -102,6 +103,11 @@ pub struct Options {
     pub margin: f32,
     /// Decoder limits.
     pub limits: Limits,
+    /// The object's shadow (on by default where a ground is found).
+    pub shadow: ShadowSettings,
+    /// Cast the shadow on an assumed floor where the scene shows none under
+    /// the object (`--shadow on`); otherwise such an object casts none.
+    pub shadow_assume_ground: bool,
 }
 
 impl Default for Options {
@@ -112,6 +118,8 @@ impl Default for Options {
             transfer: Transfer::Srgb,
             margin: 0.5,
             limits: Limits::default(),
+            shadow: ShadowSettings::default(),
+            shadow_assume_ground: false,
         }
     }
 }
@@ -373,13 +381,15 @@ pub fn relight(
     })
 }
 
-/// Writes the relit object into a copy of the full-resolution composite.
+/// Writes the relit object, and its shadow if any, into a copy of the
+/// full-resolution composite.
 #[must_use]
 pub fn render_full(
     composite: &Raster,
     mask: &Plane,
     object: &ObjectAnalysis,
     relit: &Relit,
+    shadow: Option<&ShadowLayer>,
     transfer: Transfer,
 ) -> Raster {
     let mut out = composite.clone();
@@ -388,8 +398,74 @@ pub fn render_full(
         ratio: relit.ratio.clone(),
         original: object.image.clone(),
     };
-    apply_change(&mut out, mask, &change, transfer);
+    apply_change(&mut out, mask, &change, shadow, transfer);
     out
+}
+
+/// Long side of the grid the CLI and the export compute a shadow on (it is
+/// soft, so it is upsampled bilinearly to the full resolution).
+pub const SHADOW_GRID: usize = 1024;
+
+/// The object as a shadow caster and the ground it stands on, in the composite's pixels.
+#[derive(Clone, Debug)]
+pub struct ShadowGeometry {
+    pub caster: Caster,
+    pub ground: Ground,
+}
+
+/// The [`ShadowGeometry`] of an analysed object in a composite of `size`
+/// pixels, from the scene's normals. `Err` says why no shadow is cast: an
+/// empty mask, or no floor under the object unless `assume_ground`.
+pub fn shadow_geometry(
+    scene_normals: &Normals,
+    size: (usize, usize),
+    object: &ObjectAnalysis,
+    assume_ground: bool,
+) -> std::result::Result<ShadowGeometry, String> {
+    let caster = Caster::new(&object.mask, object.rect)
+        .ok_or_else(|| "the object mask selects nothing: no shadow".to_owned())?;
+    let ground = match Ground::find(scene_normals, size, &caster) {
+        Ok(g) => g,
+        Err(_) if assume_ground => Ground::assumed(),
+        Err(e) => {
+            return Err(format!(
+                "{e}: no shadow (--shadow on casts one on an assumed floor)"
+            ))
+        }
+    };
+    Ok(ShadowGeometry { caster, ground })
+}
+
+/// The object's shadow in a composite of `size` pixels under `light` (the
+/// composite's shading units) with `colors`, as `opts.shadow` sets it. The
+/// second value is a note for the user when no ground was found.
+#[must_use]
+pub fn cast_shadow(
+    scene: &SceneAnalysis,
+    object: &ObjectAnalysis,
+    size: (usize, usize),
+    light: &Light,
+    colors: LightColors,
+    opts: &Options,
+) -> (Option<ShadowLayer>, Option<String>) {
+    if !opts.shadow.enabled {
+        return (None, None);
+    }
+    match shadow_geometry(&scene.normals, size, object, opts.shadow_assume_ground) {
+        Ok(g) => (
+            crate::shadow::cast(
+                &g.caster,
+                &g.ground,
+                light,
+                colors,
+                opts.shadow,
+                size,
+                SHADOW_GRID,
+            ),
+            None,
+        ),
+        Err(note) => (None, Some(note)),
+    }
 }
 
 /// Expresses a light fitted on the separately decomposed background in the
@@ -430,6 +506,10 @@ pub struct LightOverride {
     pub strength: Option<f32>,
     /// The ambient term.
     pub ambient: Option<f32>,
+    /// Where the shadow of the object's top should fall, from its foot, in
+    /// units of the object's height (image x right, y down): sets the
+    /// light's direction as the editor's shadow tool does (`--shadow-tip`).
+    pub shadow_tip: Option<glam::Vec2>,
 }
 
 impl LightOverride {
@@ -437,7 +517,11 @@ impl LightOverride {
     /// the user's ([`LightOrigin::Set`]; the network then keeps its level).
     #[must_use]
     pub fn origin(&self) -> LightOrigin {
-        if self.direction.is_none() && self.strength.is_none() && self.ambient.is_none() {
+        if self.direction.is_none()
+            && self.strength.is_none()
+            && self.ambient.is_none()
+            && self.shadow_tip.is_none()
+        {
             LightOrigin::Estimated
         } else {
             LightOrigin::Set
@@ -460,6 +544,30 @@ impl LightOverride {
     }
 }
 
+/// `light` turned so the shadow of the object's top falls `tip` object
+/// heights from its foot (on the scene's floor, or an assumed one), strength
+/// and ambient kept, `z >= 0` as in the editor.
+pub fn light_from_shadow_tip(
+    light: &Light,
+    scene: &SceneAnalysis,
+    object: &ObjectAnalysis,
+    size: (usize, usize),
+    tip: glam::Vec2,
+) -> Result<Light> {
+    let g = shadow_geometry(&scene.normals, size, object, true).map_err(Error::Invalid)?;
+    let h = g.caster.height();
+    let d = crate::shadow::light_from_shadow(g.ground.normal, tip * h, h).ok_or_else(|| {
+        Error::Invalid(format!(
+            "no light casts a shadow {tip} object heights from the foot"
+        ))
+    })?;
+    let d = Vec3::new(d.x, d.y, d.z.max(0.0)).normalize_or(Vec3::Y);
+    Ok(Light {
+        direction: d * light.strength(),
+        ambient: light.ambient,
+    })
+}
+
 /// Everything one harmonization produced.
 #[derive(Clone, Debug)]
 pub struct Harmonization {
@@ -472,6 +580,8 @@ pub struct Harmonization {
     pub light: Light,
     /// Estimated, or set by the user (any override).
     pub light_origin: LightOrigin,
+    /// The object's shadow on the background, when one was cast.
+    pub shadow: Option<ShadowLayer>,
 }
 
 /// The whole pipeline: light from `background`, object from `composite` and
@@ -487,10 +597,24 @@ pub fn harmonize(
 ) -> Result<Harmonization> {
     let scene = analyse_scene(stages, background, opts)?;
     let object = analyse_object(stages, composite, mask, opts)?;
-    let light = light_override.apply(match_light_scale(&scene.light, &object));
+    let size = (composite.width(), composite.height());
+    let mut light = light_override.apply(match_light_scale(&scene.light, &object));
+    if let Some(tip) = light_override.shadow_tip {
+        light = light_from_shadow_tip(&light, &scene, &object, size, tip)?;
+    }
     let light_origin = light_override.origin();
     let relit = relight(stages, &object, &light, light_origin, albedo)?;
-    let composite = render_full(composite, mask, &object, &relit, opts.transfer);
+    let (shadow, note) = cast_shadow(&scene, &object, size, &light, LightColors::default(), opts);
+    let mut scene = scene;
+    scene.warnings.extend(note);
+    let composite = render_full(
+        composite,
+        mask,
+        &object,
+        &relit,
+        shadow.as_ref(),
+        opts.transfer,
+    );
     Ok(Harmonization {
         composite,
         scene,
@@ -498,12 +622,13 @@ pub fn harmonize(
         relit,
         light,
         light_origin,
+        shadow,
     })
 }
 
 /// The files [`Harmonization::write_layers`] writes, so front ends can check
 /// them against inputs and outputs before any work.
-pub const LAYER_FILES: [&str; 23] = [
+pub const LAYER_FILES: [&str; 25] = [
     "albedo.png",
     "albedo.exr",
     "shading.png",
@@ -524,6 +649,8 @@ pub const LAYER_FILES: [&str; 23] = [
     "bg_shading.exr",
     "bg_normals.png",
     "bg_valid.png",
+    "shadow.png",
+    "shadow.exr",
     "reshade_input.npy",
     "light.json",
     "layers.json",
@@ -541,6 +668,8 @@ struct LayersInfo<'a> {
     light: crate::light::LightJson,
     /// `estimated` or `set` (the re-shading network's `light_set` channel).
     light_origin: LightOrigin,
+    /// The composite region the shadow darkens (`null`: no shadow).
+    shadow_rect: Option<Rect>,
     fit_rms: Option<f32>,
     fit_valid_pixels: Option<usize>,
     albedo_edit: AlbedoEdit,
@@ -553,7 +682,10 @@ impl Harmonization {
     /// `lambertian`, `refined_shading`, `harmonized_albedo`, `composite`), the
     /// background's `bg_albedo`, `bg_shading`, `bg_normals`, `bg_valid`, as
     /// 16-bit PNG (colour and shading sRGB-encoded, normals `(n+1)/2`, depth and
-    /// mask linear), albedo and shading also as linear EXR, the re-shading
+    /// mask linear), albedo and shading also as linear EXR, the shadow's
+    /// occlusion matte `shadow.png` at the composite's full resolution (16-bit,
+    /// 0 = untouched) and `shadow.exr` (the same, linear, at most
+    /// [`SHADOW_GRID`] px long), the re-shading
     /// network's encoded input `reshade_input.npy` (`[1, 9, H, W]`, the paper's
     /// nine channels, see [`crate::reshade::encode_input`]; a ten-input model
     /// adds `layers.json`'s `light_origin` as its last channel), and
@@ -586,6 +718,14 @@ impl Harmonization {
         export::save_exr_gray(&s.intrinsic.shading, &dir.join("bg_shading.exr"))?;
         export::save_normals16(&s.normals, &dir.join("bg_normals.png"))?;
         export::save_gray16(&s.valid, &dir.join("bg_valid.png"), false)?;
+        let (cw, ch) = (self.composite.width(), self.composite.height());
+        let (mw, mh) = crate::resample::fit_within(cw, ch, SHADOW_GRID);
+        let (full, small) = match &self.shadow {
+            Some(sh) => (sh.full_matte(cw, ch), sh.matte_over((cw, ch), (mw, mh))),
+            None => (Plane::filled(cw, ch, 0.0), Plane::filled(mw, mh, 0.0)),
+        };
+        export::save_gray16(&full, &dir.join("shadow.png"), false)?;
+        export::save_exr_gray(&small, &dir.join("shadow.exr"))?;
         let rgb = recombine(&o.intrinsic.albedo, &r.lambertian);
         let input = ReshadeInput {
             mask: &o.mask,
@@ -607,6 +747,7 @@ impl Harmonization {
             background_size: [s.image.width, s.image.height],
             light: self.light.to_json(),
             light_origin: self.light_origin,
+            shadow_rect: self.shadow.as_ref().map(|s| s.rect),
             fit_rms: s.fit.map(|f| f.rms),
             fit_valid_pixels: s.fit.map(|f| f.valid_pixels),
             albedo_edit: r.edit,
@@ -668,6 +809,7 @@ mod tests {
             direction: None,
             strength: Some(0.5),
             ambient: Some(0.1),
+            shadow_tip: None,
         };
         let l = o.apply(est);
         assert!((l.strength() - 0.5).abs() < 1e-6);
@@ -705,8 +847,13 @@ mod tests {
         let raster =
             Raster::from_linear_u8(&sc.image.map(|p| p.map(|v| v.min(1.0))), Transfer::Srgb);
         let stages = Stages::default();
+        // Shadow off: the old invariant (outside the mask untouched) holds exactly.
         let opts = Options {
             max_size: 96,
+            shadow: ShadowSettings {
+                enabled: false,
+                ..ShadowSettings::default()
+            },
             ..Options::default()
         };
         let run = |dir: Vec3| {
@@ -714,6 +861,7 @@ mod tests {
                 direction: Some(dir),
                 strength: None,
                 ambient: Some(0.1),
+                shadow_tip: None,
             };
             harmonize(
                 &stages,
@@ -754,5 +902,90 @@ mod tests {
             left_side > 0.0 && right_side < 0.0,
             "left {left_side} right {right_side}"
         );
+    }
+
+    #[test]
+    fn shadow_darkens_only_where_its_matte_reaches() {
+        // A box standing on a floor: the bottom 60 rows face up, a wall above.
+        let (w, h) = (200, 150);
+        let mut image = Rgb::filled(w, h, [0.5, 0.45, 0.4]);
+        let mut mask = Plane::filled(w, h, 0.0);
+        for y in 50..110 {
+            for x in 80..120 {
+                mask.set(x, y, 1.0);
+                image.set(x, y, [0.3, 0.5, 0.7]);
+            }
+        }
+        let raster = Raster::from_linear_u8(&image, Transfer::Srgb);
+        let opts = Options {
+            max_size: 128,
+            shadow_assume_ground: true,
+            ..Options::default()
+        };
+        let o = LightOverride {
+            direction: Some(Vec3::new(-0.8, 0.6, 0.2)),
+            strength: Some(1.0),
+            ambient: Some(0.2),
+            shadow_tip: None,
+        };
+        let run = |opts: &Options| {
+            harmonize(
+                &Stages::default(),
+                &raster,
+                &raster,
+                &mask,
+                o,
+                AlbedoMode::Off,
+                opts,
+            )
+            .unwrap()
+        };
+        let h = run(&opts);
+        let shadow = h.shadow.as_ref().expect("a shadow on the assumed floor");
+        let (Raster::Rgb8(out), Raster::Rgb8(input)) = (&h.composite, &raster) else {
+            panic!("8-bit in, 8-bit out");
+        };
+        let matte = shadow.full_matte(w, h_of(&raster));
+        let mut darker = 0usize;
+        for (x, y, p) in input.enumerate_pixels() {
+            let (xu, yu) = (x as usize, y as usize);
+            if mask.get(xu, yu) > 0.0 {
+                continue;
+            }
+            if matte.get(xu, yu) <= 0.0 && shadow.darkening_at(xu, yu).is_none() {
+                assert_eq!(
+                    p,
+                    out.get_pixel(x, y),
+                    "untouched outside mask and matte at {x},{y}"
+                );
+            } else if out.get_pixel(x, y).0[1] < p.0[1] {
+                darker += 1;
+            }
+        }
+        assert!(darker > 100, "the shadow darkened {darker} pixels");
+        // Light from the left: the shadow lies right of the box.
+        assert!(shadow.rect.x + shadow.rect.width > 125);
+        assert!(matte.get(140, 106) > matte.get(60, 106));
+        // Off: nothing outside the mask changes.
+        let off = run(&Options {
+            shadow: ShadowSettings {
+                enabled: false,
+                ..ShadowSettings::default()
+            },
+            ..opts
+        });
+        assert!(off.shadow.is_none());
+        let Raster::Rgb8(out_off) = &off.composite else {
+            panic!()
+        };
+        for (x, y, p) in input.enumerate_pixels() {
+            if mask.get(x as usize, y as usize) <= 0.0 {
+                assert_eq!(p, out_off.get_pixel(x, y));
+            }
+        }
+    }
+
+    fn h_of(r: &Raster) -> usize {
+        r.height()
     }
 }

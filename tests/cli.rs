@@ -308,3 +308,224 @@ fn estimate_light_with_given_normals() {
     let angle = glam::Vec3::from_slice(&dir).angle_between(l).to_degrees();
     assert!(angle < 10.0, "light off by {angle} degrees: {dir:?}");
 }
+
+/// A 128x96 room: a wall (rows < 40) over a floor of another colour, and a
+/// composite with a grey box standing on the floor at `box_rows` x `box_cols`.
+fn room(dir: &Path, box_rows: std::ops::Range<u32>, box_cols: std::ops::Range<u32>) {
+    let bg = RgbImage::from_fn(128, 96, |x, y| {
+        if y < 40 {
+            Rgb([200, 190, 170])
+        } else {
+            let v = (150 + (x + y) % 3) as u8;
+            Rgb([v, (f32::from(v) * 0.8) as u8, (f32::from(v) * 0.6) as u8])
+        }
+    });
+    bg.save(dir.join("bg.png")).unwrap();
+    let mut comp = bg.clone();
+    let mut mask = image::GrayImage::new(128, 96);
+    for y in box_rows {
+        for x in box_cols.clone() {
+            comp.put_pixel(x, y, Rgb([90, 110, 160]));
+            mask.put_pixel(x, y, image::Luma([255]));
+        }
+    }
+    comp.save(dir.join("composite.png")).unwrap();
+    mask.save(dir.join("mask.png")).unwrap();
+}
+
+fn harmonize_with(dir: &Path, out: &str, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "harmonize".to_owned(),
+        "--bg".into(),
+        s(&dir.join("bg.png")).into(),
+        "--composite".into(),
+        s(&dir.join("composite.png")).into(),
+        "--mask".into(),
+        s(&dir.join("mask.png")).into(),
+        "--out".into(),
+        s(&dir.join(out)).into(),
+        "--reshade".into(),
+        "none".into(),
+    ];
+    if !extra.contains(&"--light") {
+        args.extend(["--light".to_owned(), "-0.8,0.55,0.25".to_owned()]);
+    }
+    args.extend(extra.iter().map(|a| (*a).to_owned()));
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    relight(&refs)
+}
+
+#[test]
+fn the_shadow_changes_only_pixels_its_matte_covers() {
+    let dir = tempfile::tempdir().unwrap();
+    room(dir.path(), 50..80, 50..74);
+    let layers = dir.path().join("layers");
+    let run = harmonize_with(dir.path(), "on.png", &["--layers", s(&layers)]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let input = image::open(dir.path().join("composite.png"))
+        .unwrap()
+        .to_rgb8();
+    let mask = image::open(dir.path().join("mask.png")).unwrap().to_luma8();
+    let on = image::open(dir.path().join("on.png")).unwrap().to_rgb8();
+    let matte = image::open(layers.join("shadow.png")).unwrap().to_luma16();
+    assert_eq!(matte.dimensions(), input.dimensions());
+    let (mut darker, mut right, mut left) = (0, 0u64, 0u64);
+    for (x, y, p) in input.enumerate_pixels() {
+        if mask.get_pixel(x, y).0[0] > 0 {
+            continue;
+        }
+        let m = matte.get_pixel(x, y).0[0];
+        if m == 0 {
+            assert_eq!(
+                p,
+                on.get_pixel(x, y),
+                "({x}, {y}) outside mask and matte changed"
+            );
+        } else if on.get_pixel(x, y).0[1] < p.0[1] {
+            darker += 1;
+        }
+        if (76..80).contains(&y) {
+            if x > 74 {
+                right += u64::from(m);
+            } else if x < 50 {
+                left += u64::from(m);
+            }
+        }
+    }
+    assert!(darker > 50, "only {darker} shadow pixels darker");
+    assert!(
+        right > 4 * left.max(1),
+        "light from the left: shadow right {right} vs left {left}"
+    );
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(layers.join("layers.json")).unwrap())
+            .unwrap();
+    assert!(info["shadow_rect"].is_object(), "{info}");
+    assert!(layers.join("shadow.exr").exists());
+
+    // --shadow off: the old invariant, exactly.
+    let run = harmonize_with(dir.path(), "off.png", &["--shadow", "off"]);
+    assert!(run.status.success());
+    let off = image::open(dir.path().join("off.png")).unwrap().to_rgb8();
+    for (x, y, p) in input.enumerate_pixels() {
+        if mask.get_pixel(x, y).0[0] == 0 {
+            assert_eq!(
+                p,
+                off.get_pixel(x, y),
+                "({x}, {y}) changed with --shadow off"
+            );
+        }
+    }
+}
+
+#[test]
+fn an_object_over_the_wall_casts_no_shadow_unless_forced() {
+    let dir = tempfile::tempdir().unwrap();
+    // Hanging on the wall, well above the floor.
+    room(dir.path(), 6..26, 50..74);
+    let layers = dir.path().join("layers");
+    let run = harmonize_with(dir.path(), "auto.png", &["--layers", s(&layers)]);
+    let err = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert!(run.status.success(), "{err}");
+    assert!(err.contains("no floor under the object"), "{err}");
+    let matte = image::open(layers.join("shadow.png")).unwrap().to_luma16();
+    assert!(matte.as_raw().iter().all(|&v| v == 0));
+    let run = harmonize_with(
+        dir.path(),
+        "on.png",
+        &["--shadow", "on", "--layers", s(&layers)],
+    );
+    assert!(run.status.success());
+    let matte = image::open(layers.join("shadow.png")).unwrap().to_luma16();
+    assert!(
+        matte.as_raw().iter().any(|&v| v > 0),
+        "forced: a shadow on an assumed floor"
+    );
+}
+
+#[test]
+fn an_object_touching_the_frame_edges_still_gets_its_shadow() {
+    let dir = tempfile::tempdir().unwrap();
+    // Bottom-left corner: cut off by the frame on two sides.
+    room(dir.path(), 60..96, 0..30);
+    for light in ["-0.8,0.55,0.25", "0.8,0.55,0.25", "0,0.3,0.95", "0,1,0"] {
+        let run = harmonize_with(
+            dir.path(),
+            "edge.png",
+            &["--shadow", "on", "--light", light],
+        );
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(run.status.success(), "{light}: {err}");
+        assert!(!err.contains("panicked"));
+        let out = image::open(dir.path().join("edge.png")).unwrap();
+        assert_eq!((out.width(), out.height()), (128, 96));
+    }
+}
+
+#[test]
+fn bad_shadow_flags_are_usage_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    room(dir.path(), 50..80, 50..74);
+    for bad in [
+        &["--shadow", "maybe"][..],
+        &["--shadow-opacity", "1.5"],
+        &["--shadow-softness", "-1"],
+        &["--shadow-softness", "nan"],
+    ] {
+        let run = harmonize_with(dir.path(), "x.png", bad);
+        assert_eq!(run.status.code(), Some(2), "{bad:?}");
+    }
+    assert!(!dir.path().join("x.png").exists());
+}
+
+#[test]
+fn shadow_tip_sets_the_light_from_where_the_shadow_falls() {
+    let dir = tempfile::tempdir().unwrap();
+    room(dir.path(), 50..80, 50..74);
+    let light_of = |tip: &str| {
+        let json = dir.path().join("l.json");
+        let run = relight(&[
+            "harmonize",
+            "--bg",
+            s(&dir.path().join("bg.png")),
+            "--composite",
+            s(&dir.path().join("composite.png")),
+            "--mask",
+            s(&dir.path().join("mask.png")),
+            "--out",
+            s(&dir.path().join("tip.png")),
+            "--reshade",
+            "none",
+            "--shadow-tip",
+            tip,
+            "--light-json",
+            s(&json),
+        ]);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+        v["direction"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect::<Vec<_>>()
+    };
+    // Shadow to the right: light from the left, and vice versa; a short shadow: a high light.
+    let right = light_of("1.5,0");
+    assert!(right[0] < -0.5, "{right:?}");
+    let left = light_of("-1.5,0");
+    assert!(left[0] > 0.5, "{left:?}");
+    let short = light_of("0.2,0");
+    assert!(short[1] > right[1], "{short:?} vs {right:?}");
+    let both = relight(&["harmonize", "--shadow-tip", "1,0", "--light", "1,1,1"]);
+    assert_eq!(both.status.code(), Some(2));
+}

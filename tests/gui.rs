@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 use eframe::egui::{self, Key, Modifiers, Pos2, Vec2};
 use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
+use relight::gui::controls::SHADOW_TOOL;
 use relight::gui::edit::LightEdit;
 use relight::gui::light_sphere::{light_sphere_ui, LABEL as SPHERE};
 use relight::gui::{EditorApp, EditorConfig};
@@ -113,6 +114,49 @@ fn dragging_on_the_sphere_sets_the_light_and_undo_restores_it() {
     h.key_press_modifiers(Modifiers::COMMAND, Key::Y);
     settle(&mut h);
     assert_eq!(h.state().edit.light, after);
+}
+
+#[test]
+fn dragging_the_shadow_sets_the_light_and_undo_restores_it() {
+    let mut h = demo_harness();
+    let before = h.state().edit.light;
+    assert!(
+        h.state().shadow_region().is_some(),
+        "the demo object casts a shadow"
+    );
+    h.get_by_label(SHADOW_TOOL).click();
+    settle(&mut h);
+    assert!(h.state().shadow_tool());
+    let foot = h
+        .state()
+        .shadow_foot_screen()
+        .expect("the demo object stands on a floor");
+    // Drag the shadow's tip to the right of the foot and a little back: the light comes from the left.
+    drag(&mut h, foot, foot + Vec2::new(90.0, -12.0), 6);
+    settle(&mut h);
+    let after = h.state().edit.light;
+    assert!(after.direction[0] < -0.3, "{:?}", after.direction);
+    assert!(after.direction[2] >= 0.0);
+    assert_eq!(after.strength, before.strength);
+    assert_eq!(after.ambient, before.ambient);
+    assert_eq!(h.state().light_origin(), LightOrigin::Set);
+    let region = h.state().shadow_region().expect("still a shadow");
+    // Now to the left: the light swings to the right.
+    drag(&mut h, foot, foot + Vec2::new(-90.0, -12.0), 6);
+    settle(&mut h);
+    assert!(h.state().edit.light.direction[0] > 0.3);
+    assert_ne!(h.state().shadow_region(), Some(region), "the shadow moved");
+    // One undo step per drag.
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    settle(&mut h);
+    assert_eq!(h.state().edit.light, after);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    settle(&mut h);
+    assert_eq!(h.state().edit.light, before);
+    // Off: the composite pane drags the object again.
+    h.get_by_label(SHADOW_TOOL).click();
+    settle(&mut h);
+    assert!(!h.state().shadow_tool());
 }
 
 #[test]

@@ -52,6 +52,8 @@ fn harmonize_every_shared_composite() {
             .arg(&out_png)
             .arg("--light-json")
             .arg(&light)
+            .arg("--layers")
+            .arg(out.path().join(&name))
             .status()
             .unwrap();
         assert!(status.success(), "{name}: relight failed");
@@ -68,9 +70,21 @@ fn harmonize_every_shared_composite() {
         let (a, b) = (input.to_rgb8(), output.to_rgb8());
         let mut changed = 0usize;
         let mut inside = 0usize;
+        // DESIGN §4: outside the mask and outside the shadow's matte, byte-identical.
+        let matte = image::open(out.path().join(&name).join("shadow.png"))
+            .unwrap()
+            .to_luma16();
+        assert_eq!(
+            matte.dimensions(),
+            (input.width(), input.height()),
+            "{name}: matte size"
+        );
         for (i, (p, q)) in a.pixels().zip(b.pixels()).enumerate() {
-            if m.data[i] <= 0.0 {
-                assert_eq!(p, q, "{name}: pixel {i} outside the mask changed");
+            if m.data[i] <= 0.0 && matte.as_raw()[i] == 0 {
+                assert_eq!(
+                    p, q,
+                    "{name}: pixel {i} outside the mask and the shadow changed"
+                );
             } else {
                 inside += 1;
                 changed += usize::from(p != q);

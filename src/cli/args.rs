@@ -87,6 +87,39 @@ pub struct LightArgs {
     /// Ambient term c >= 0, replacing the estimated one.
     #[arg(long, value_name = "C", value_parser = parse_non_negative)]
     pub ambient: Option<f32>,
+    /// Set the light's direction from where the object's shadow should fall:
+    /// the shadow of its top lands DX,DY object heights from its foot (x
+    /// right, y down), as with the editor's shadow tool.
+    #[arg(long, value_name = "DX,DY", value_parser = parse_vec2, allow_hyphen_values = true, conflicts_with = "light")]
+    pub shadow_tip: Option<[f32; 2]>,
+}
+
+/// When the object casts a shadow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ShadowSwitch {
+    // (Plain comments: doc comments on the values would switch `--help` to its long layout.)
+    // Where the scene shows a floor under the object (or says nothing about floors).
+    Auto,
+    // Always; on an assumed floor through the object's base where the scene shows none.
+    On,
+    // Never: pixels outside the object mask stay byte-identical.
+    Off,
+}
+
+/// The object's shadow on the background.
+#[derive(Debug, Args, Clone, Copy)]
+pub struct ShadowArgs {
+    /// The object's shadow on the background's shading: auto (where the scene
+    /// shows a floor under the object), on (else on an assumed floor), off.
+    /// Pixels outside the object mask and its shadow stay byte-identical.
+    #[arg(long, value_name = "auto|on|off", value_enum, default_value_t = ShadowSwitch::Auto)]
+    pub shadow: ShadowSwitch,
+    /// How much of the directional light a fully shadowed pixel loses (0..1).
+    #[arg(long, value_name = "O", default_value_t = 0.7, value_parser = parse_unit)]
+    pub shadow_opacity: f32,
+    /// Penumbra and contact-shadow size (0 hard .. 4 very soft; 1 default).
+    #[arg(long, value_name = "S", default_value_t = 1.0, value_parser = parse_softness)]
+    pub shadow_softness: f32,
 }
 
 /// Albedo harmonization settings.
@@ -154,6 +187,8 @@ pub struct HarmonizeArgs {
     #[command(flatten)]
     pub reshade: ReshadeArgs,
     #[command(flatten)]
+    pub shadow: ShadowArgs,
+    #[command(flatten)]
     pub common: CommonArgs,
 }
 
@@ -191,6 +226,8 @@ pub struct ComposeArgs {
     pub albedo: AlbedoArgs,
     #[command(flatten)]
     pub reshade: ReshadeArgs,
+    #[command(flatten)]
+    pub shadow: ShadowArgs,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -281,6 +318,15 @@ fn parse_unit(s: &str) -> Result<f32, String> {
         Ok(v)
     } else {
         Err(format!("{v} must be in [0, 1]"))
+    }
+}
+
+fn parse_softness(s: &str) -> Result<f32, String> {
+    let v = parse_number(s)?;
+    if (0.0..=4.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be in [0, 4]"))
     }
 }
 

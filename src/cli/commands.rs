@@ -14,10 +14,12 @@ use relight::pipeline::{
     analyse_scene, harmonize, AlbedoMode, Harmonization, LightOverride, Options, Stages,
 };
 use relight::raster::Raster;
+use relight::shadow::ShadowSettings;
 use relight::Error;
 
 use super::args::{
     AlbedoArgs, Cli, Command, CommonArgs, ComposeArgs, EstimateLightArgs, HarmonizeArgs, LightArgs,
+    ShadowArgs, ShadowSwitch,
 };
 
 /// Runs the parsed command line.
@@ -97,10 +99,16 @@ fn transfer(gamma: Option<f32>) -> Transfer {
     gamma.map_or(Transfer::Srgb, Transfer::Gamma)
 }
 
-fn options(common: &CommonArgs) -> Options {
+fn options(common: &CommonArgs, shadow: &ShadowArgs) -> Options {
     Options {
         max_size: common.max_size as usize,
         transfer: transfer(common.gamma),
+        shadow: ShadowSettings {
+            enabled: shadow.shadow != ShadowSwitch::Off,
+            opacity: shadow.shadow_opacity,
+            softness: shadow.shadow_softness,
+        },
+        shadow_assume_ground: shadow.shadow == ShadowSwitch::On,
         ..Options::default()
     }
 }
@@ -121,6 +129,7 @@ fn light_override(l: &LightArgs) -> LightOverride {
         direction: l.light,
         strength: l.strength,
         ambient: l.ambient,
+        shadow_tip: l.shadow_tip.map(glam::Vec2::from),
     }
 }
 
@@ -190,7 +199,7 @@ struct Job<'a> {
 }
 
 fn harmonize_cmd(a: &HarmonizeArgs, setup: &StageSetup, verbose: bool) -> Result<()> {
-    let opts = options(&a.common);
+    let opts = options(&a.common, &a.shadow);
     if let (Some(input), Some(output)) = (&a.input_dir, &a.output_dir) {
         return batch(input, output, a, setup, &opts, verbose);
     }
@@ -323,6 +332,13 @@ fn report(h: &Harmonization, stages: &Stages, decode_s: f64, run_s: f64, total_s
         }
     );
     eprintln!("albedo edit: {:?}", h.relit.edit);
+    match &h.shadow {
+        Some(s) => eprintln!(
+            "shadow: {}x{} px at ({}, {})",
+            s.rect.width, s.rect.height, s.rect.x, s.rect.y
+        ),
+        None => eprintln!("shadow: none"),
+    }
     eprintln!(
         "crop {}x{} at ({}, {}), working {}x{}",
         h.object.rect.width,
@@ -411,7 +427,7 @@ fn batch(
 }
 
 fn compose_cmd(a: &ComposeArgs, setup: &StageSetup, verbose: bool) -> Result<()> {
-    let opts = options(&a.common);
+    let opts = options(&a.common, &a.shadow);
     let mut inputs: Vec<&Path> = vec![&a.bg, &a.fg];
     if let Some(m) = &a.mask {
         inputs.push(m);

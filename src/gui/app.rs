@@ -19,12 +19,14 @@ use eframe::egui::{
 use crate::buffer::{Plane, Rect};
 use crate::compose::Placement;
 use crate::light::LightOrigin;
+use crate::output::union;
 use crate::pipeline::{Options, Stages};
+use crate::shadow::{self, ShadowSettings};
 
 use super::controls::{controls_ui, ControlAction, ControlsInfo};
 use super::edit::{AlbedoControls, Edit, LightEdit};
 use super::history::History;
-use super::panes::{block_image, grid_rects, rgb_image, Layer, Placement2d, View};
+use super::panes::{grid_rects, rgb_image, Layer, Placement2d, View};
 use super::project::{absolute, Project, RecentEntry, RecentFiles, RecentKind, PROJECT_VERSION};
 use super::render::{self, AlbedoResult, SrgbLut};
 use super::session::{
@@ -90,6 +92,8 @@ pub struct Stats {
 enum DragMode {
     Object,
     Pan,
+    /// The shadow tool: the pointer is where the shadow's tip falls.
+    Shadow,
 }
 
 /// What a re-shading request is for: object, light and its origin, albedo
@@ -113,6 +117,7 @@ struct ShownKey {
     light: LightEdit,
     albedo_gen: u64,
     refined_gen: u64,
+    shadow: ShadowSettings,
 }
 
 struct ExportUi {
@@ -173,6 +178,10 @@ pub struct EditorApp {
     /// Timings (preview frames, refined results).
     pub stats: Stats,
     shortcuts_open: bool,
+    /// Drags in the composite pane set the light from the shadow's tip.
+    shadow_tool: bool,
+    /// The display region the shadow covered on the last preview (redrawn when it moves).
+    shadow_rect: Option<Rect>,
 }
 
 /// Keyboard shortcuts, listed in the menus.
@@ -272,6 +281,8 @@ impl EditorApp {
             last_exported: None,
             stats: Stats::default(),
             shortcuts_open: false,
+            shadow_tool: false,
+            shadow_rect: None,
             config,
         }
     }
@@ -367,6 +378,33 @@ impl EditorApp {
     #[must_use]
     pub fn last_exported(&self) -> Option<&Path> {
         self.last_exported.as_deref()
+    }
+
+    /// Whether the shadow tool is on (drags in the composite pane move the shadow's tip).
+    #[must_use]
+    pub fn shadow_tool(&self) -> bool {
+        self.shadow_tool
+    }
+
+    /// Turns the shadow tool on or off.
+    pub fn set_shadow_tool(&mut self, on: bool) {
+        self.shadow_tool = on;
+    }
+
+    /// Screen position of the object's foot (where the shadow tool's drag
+    /// starts) in the composite pane, last frame; `None` without a ground.
+    #[must_use]
+    pub fn shadow_foot_screen(&self) -> Option<Pos2> {
+        let at = self.composite_at?;
+        let g = self.placed.as_ref()?.shadow.as_ref().ok()?;
+        let f = g.caster.foot();
+        Some(at.to_screen(Vec2::new(f.x, f.y)))
+    }
+
+    /// The display region the shadow darkened on the last preview (`None`: no shadow shown).
+    #[must_use]
+    pub fn shadow_region(&self) -> Option<Rect> {
+        self.shadow_rect
     }
 
     /// The reshade generation last sent.
@@ -829,6 +867,8 @@ impl EditorApp {
             ..placed
         });
         self.shown = None;
+        // The textures were just replaced whole: no old shadow to clear.
+        self.shadow_rect = None;
     }
 
     /// Starts the object analysis when the placement changed and settled.
@@ -929,6 +969,7 @@ impl EditorApp {
             light: self.edit.light,
             albedo_gen: albedo.map_or(0, |a| a.1),
             refined_gen: refined.map_or(0, |r| r.generation),
+            shadow: self.edit.shadow,
         };
         if self.shown == Some(key) {
             return;
@@ -943,49 +984,60 @@ impl EditorApp {
             p.shading_gain,
             &self.lut,
         );
-        let rect = px.rect;
-        let opts = texture_options();
-        let comp = block_image(rect.width, rect.height, &px.composite);
-        let base_shading = scene.images.get(&Layer::Shading);
-        let mask = &p.analysis.mask;
-        let surround = |block: &[[u8; 4]]| {
-            use rayon::prelude::*;
-            let mut img = block_image(rect.width, rect.height, block);
-            if let Some(base) = base_shading {
-                let bw = base.width();
-                img.pixels
-                    .par_chunks_mut(rect.width.max(1))
-                    .enumerate()
-                    .for_each(|(y, row)| {
-                        let src = (rect.y + y) * bw + rect.x;
-                        for (x, px) in row.iter_mut().enumerate() {
-                            if mask.data[y * rect.width + x] <= 0.0 {
-                                if let Some(&b) = base.pixels.get(src + x) {
-                                    *px = b;
-                                }
-                            }
-                        }
-                    });
-            }
-            img
+        // The shadow at display resolution, from the same library code as the export.
+        let shadow = p.shadow.as_ref().ok().and_then(|g| {
+            shadow::cast(
+                &g.caster,
+                &g.ground,
+                &self.edit.light.light(),
+                self.edit.light.colors(),
+                self.edit.shadow,
+                (scene.display.width(), scene.display.height()),
+                usize::MAX,
+            )
+        });
+        let mut region = px.rect;
+        for r in shadow
+            .as_ref()
+            .map(|s| s.rect)
+            .into_iter()
+            .chain(self.shadow_rect)
+        {
+            region = union(region, r);
+        }
+        let (Some(base_c), Some(base_s)) = (
+            scene.images.get(&Layer::Original),
+            scene.images.get(&Layer::Shading),
+        ) else {
+            return;
         };
-        let shading = surround(&px.shading);
-        let lamb = surround(&px.lambertian);
+        let imgs = render::preview_region(
+            region,
+            &px,
+            &p.analysis.mask,
+            &render::RegionBase {
+                composite: base_c,
+                shading: base_s,
+            },
+            shadow.as_ref(),
+            &self.lut,
+        );
+        let at = [region.x, region.y];
+        let opts = texture_options();
         let has_refined = refined.is_some();
-        if let Some(t) = self.textures.get_mut(&Layer::Composite) {
-            t.set_partial([rect.x, rect.y], comp, opts);
-        }
-        if has_refined {
-            if let Some(t) = self.textures.get_mut(&Layer::Refined) {
-                t.set_partial([rect.x, rect.y], shading.clone(), opts);
+        let mut upload = |layer: Layer, img: ColorImage| {
+            if let Some(t) = self.textures.get_mut(&layer) {
+                t.set_partial(at, img, opts);
             }
+        };
+        upload(Layer::Composite, imgs.composite);
+        if has_refined {
+            upload(Layer::Refined, imgs.shading.clone());
         }
-        if let Some(t) = self.textures.get_mut(&Layer::Shading) {
-            t.set_partial([rect.x, rect.y], shading, opts);
-        }
-        if let Some(t) = self.textures.get_mut(&Layer::Lambertian) {
-            t.set_partial([rect.x, rect.y], lamb, opts);
-        }
+        upload(Layer::Shading, imgs.shading);
+        upload(Layer::Lambertian, imgs.lambertian);
+        upload(Layer::Shadow, imgs.shadow);
+        self.shadow_rect = shadow.map(|s| s.rect);
         self.shown = Some(key);
         self.stats.preview_times.push(t0.elapsed());
         if self.stats.preview_times.len() > 10_000 {
@@ -1698,6 +1750,9 @@ impl EditorApp {
                 Color32::from_rgb(255, 210, 120),
             );
         }
+        if layer == Layer::Composite && self.shadow_tool && !object_moved {
+            self.shadow_tool_overlay(&painter, &at, resp.interact_pointer_pos());
+        }
         // Interaction.
         if resp.double_clicked() {
             self.maximised = if self.maximised.is_some() {
@@ -1715,7 +1770,15 @@ impl EditorApp {
                 && footprint
                     .zip(resp.interact_pointer_pos())
                     .is_some_and(|(r, p)| r.contains(p));
-            self.drag = Some(if on_object {
+            let shadow_tool = layer == Layer::Composite
+                && self.shadow_tool
+                && !space
+                && !middle
+                && !object_moved
+                && self.placed.as_ref().is_some_and(|p| p.shadow.is_ok());
+            self.drag = Some(if shadow_tool {
+                DragMode::Shadow
+            } else if on_object {
                 DragMode::Object
             } else {
                 DragMode::Pan
@@ -1731,6 +1794,11 @@ impl EditorApp {
                     self.last_placement_input = Some(Instant::now());
                 }
                 Some(DragMode::Pan) => self.view.pan(delta, &at),
+                Some(DragMode::Shadow) if layer == Layer::Composite => {
+                    if let Some(pos) = resp.interact_pointer_pos() {
+                        self.drag_shadow_tip(at.to_image(pos));
+                    }
+                }
                 _ => {}
             }
         }
@@ -1762,6 +1830,47 @@ impl EditorApp {
         }
     }
 
+    /// Sets the light's direction so the shadow of the object's top falls at
+    /// `tip` (display pixels): azimuth from the direction foot -> tip,
+    /// elevation from its length against the object's height.
+    fn drag_shadow_tip(&mut self, tip: Vec2) {
+        let Some(g) = self.placed.as_ref().and_then(|p| p.shadow.as_ref().ok()) else {
+            return;
+        };
+        let foot = g.caster.foot();
+        let offset = glam::Vec2::new(tip.x, tip.y) - foot;
+        if let Some(l) = shadow::light_from_shadow(g.ground.normal, offset, g.caster.height()) {
+            self.edit.light = self.edit.light.with_direction(l);
+        }
+    }
+
+    /// The shadow tool's marks: the object's foot, and while dragging the line to the tip.
+    fn shadow_tool_overlay(
+        &self,
+        painter: &egui::Painter,
+        at: &Placement2d,
+        pointer: Option<Pos2>,
+    ) {
+        let Some(foot) = self.shadow_foot_screen() else {
+            return;
+        };
+        let colour = Color32::from_rgb(255, 200, 60);
+        painter.circle_stroke(foot, 6.0, egui::Stroke::new(2.0, colour));
+        if let (Some(DragMode::Shadow), Some(p)) = (self.drag, pointer) {
+            painter.line_segment([foot, p], egui::Stroke::new(2.0, colour));
+            painter.circle_filled(p, 4.0, colour);
+        } else if let Some(g) = self.placed.as_ref().and_then(|p| p.shadow.as_ref().ok()) {
+            // Where the top's shadow falls now.
+            let s = shadow::shadow_step(self.edit.light.light().unit_direction(), g.ground.normal);
+            let f = g.caster.foot() + s * g.caster.height();
+            let tip = at.to_screen(Vec2::new(f.x, f.y));
+            painter.line_segment(
+                [foot, tip],
+                egui::Stroke::new(1.0, colour.gamma_multiply(0.6)),
+            );
+        }
+    }
+
     /// One frame of the whole editor into `ui` (eframe's `App::ui` and the test harness call this).
     pub fn ui(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
@@ -1780,6 +1889,16 @@ impl EditorApp {
             has_object: self.object.is_some(),
             reshader: self.config.stages.reshader.name().to_owned(),
             light_origin: self.light_origin(),
+            shadow_tool: self.shadow_tool,
+            shadow_note: self.placed.as_ref().map(|p| match &p.shadow {
+                Ok(g) => match g.ground.source {
+                    shadow::GroundSource::Scene => "on the floor under the object".to_owned(),
+                    shadow::GroundSource::Assumed => {
+                        "no floor in the scene's normals: an assumed floor".to_owned()
+                    }
+                },
+                Err(e) => e.replace(" (--shadow on casts one on an assumed floor)", ""),
+            }),
         };
         let mut edit = self.edit;
         let (actions, sphere) = egui::Panel::right("relight-controls")
@@ -1800,6 +1919,7 @@ impl EditorApp {
             match a {
                 ControlAction::ResetLight => self.reset_light(),
                 ControlAction::ResetPlacement => self.reset_placement(),
+                ControlAction::ToggleShadowTool => self.shadow_tool = !self.shadow_tool,
                 ControlAction::ResetAlbedo => {
                     self.edit.albedo = AlbedoControls {
                         auto: self.edit.albedo.auto,

@@ -35,6 +35,8 @@ pub struct Row {
     pub ui_ms: Vec<f64>,
     pub interval_ms: Vec<f64>,
     pub refine_latency_ms: f64,
+    /// Largest display region the shadow covered during the drag (pixels; 0: no shadow).
+    pub shadow_px: usize,
 }
 
 /// The bench's state machine, driven from the app's input hook and frame.
@@ -113,6 +115,7 @@ impl BenchDrag {
                             ui_ms: Vec::new(),
                             interval_ms: Vec::new(),
                             refine_latency_ms: f64::NAN,
+                            shadow_px: 0,
                         });
                         let start = c + Vec2::new(r, 0.0);
                         raw.events.push(egui::Event::PointerMoved(start));
@@ -162,6 +165,8 @@ impl BenchDrag {
                     row.interval_ms.push((now - prev).as_secs_f64() * 1e3);
                 }
                 row.ui_ms.push(ui_time.as_secs_f64() * 1e3);
+                let shadow = app.shadow_region().map_or(0, |r| r.width * r.height);
+                row.shadow_px = row.shadow_px.max(shadow);
             }
         }
         self.last_frame = Some(now);
@@ -212,15 +217,20 @@ impl BenchDrag {
                 (w * h) as f64 / 1e6
             );
         }
-        s += "| scenario | crop recomputed | live preview per drag frame (mean / p95 / max) | UI pass (mean / p95) | frame interval (mean / p95) | last drag event -> refined result |\n";
-        s += "|---|---|---|---|---|---|\n";
+        s += "| scenario | crop recomputed | shadow region (largest) | live preview per drag frame (mean / p95 / max) | UI pass (mean / p95) | frame interval (mean / p95) | last drag event -> refined result |\n";
+        s += "|---|---|---|---|---|---|---|\n";
         for r in &self.rows {
             s += &format!(
-                "| {} | {}x{} ({:.2} MP) | {:.1} / {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} ms |\n",
+                "| {} | {}x{} ({:.2} MP) | {} | {:.1} / {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} ms |\n",
                 r.scenario,
                 r.crop.0,
                 r.crop.1,
                 (r.crop.0 * r.crop.1) as f64 / 1e6,
+                if r.shadow_px == 0 {
+                    "none".to_owned()
+                } else {
+                    format!("{:.2} MP", r.shadow_px as f64 / 1e6)
+                },
                 mean(&r.preview_ms),
                 pct(&r.preview_ms, 0.95),
                 pct(&r.preview_ms, 1.0),

@@ -23,6 +23,10 @@ pub struct ControlsInfo {
     pub reshader: String,
     /// Whether the light is still the estimate or the user's (see `App::light_origin`).
     pub light_origin: crate::light::LightOrigin,
+    /// Whether the shadow tool is on.
+    pub shadow_tool: bool,
+    /// Where the shadow falls, or why there is none (once the object is analysed).
+    pub shadow_note: Option<String>,
 }
 
 /// Buttons the app acts on.
@@ -31,7 +35,11 @@ pub enum ControlAction {
     ResetLight,
     ResetPlacement,
     ResetAlbedo,
+    ToggleShadowTool,
 }
+
+/// Label of the shadow tool's toggle.
+pub const SHADOW_TOOL: &str = "Drag shadow";
 
 /// Largest directional strength and ambient on the sliders (shading units;
 /// real photos' decompositions give estimates from ~0.05 to ~3).
@@ -109,6 +117,9 @@ pub fn controls_ui(
     ui.separator();
 
     ui.add_enabled_ui(info.has_object, |ui| {
+        ui.heading("Shadow");
+        shadow_ui(ui, &mut edit.shadow, info, &mut actions);
+        ui.separator();
         ui.heading("Object");
         ui.add(
             Slider::new(&mut edit.placement.scale, 0.01..=8.0)
@@ -135,6 +146,35 @@ pub fn controls_ui(
         );
     });
     (actions, sphere.rect)
+}
+
+fn shadow_ui(
+    ui: &mut egui::Ui,
+    s: &mut crate::shadow::ShadowSettings,
+    info: &ControlsInfo,
+    actions: &mut Vec<ControlAction>,
+) {
+    ui.checkbox(&mut s.enabled, "Cast shadow").on_hover_text(
+        "The object's shadow on the background's shading (cast along the light, plus contact shadow at its base)",
+    );
+    ui.add_enabled_ui(s.enabled, |ui| {
+        ui.add(Slider::new(&mut s.opacity, 0.0..=1.0).text("Opacity"))
+            .on_hover_text("How much of the directional light a fully shadowed pixel loses");
+        ui.add(Slider::new(&mut s.softness, 0.0..=4.0).text("Softness"))
+            .on_hover_text("Penumbra growth with distance from the base, and contact-shadow size");
+        if ui
+            .selectable_label(info.shadow_tool, SHADOW_TOOL)
+            .on_hover_text(
+                "Drag in the composite pane from the object's foot to where its shadow's tip should fall: the light follows",
+            )
+            .clicked()
+        {
+            actions.push(ControlAction::ToggleShadowTool);
+        }
+    });
+    if let Some(n) = &info.shadow_note {
+        ui.weak(n);
+    }
 }
 
 fn albedo_ui(

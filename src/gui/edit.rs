@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::compose::Placement;
 use crate::harmonize::AlbedoEdit;
 use crate::light::Light;
+use crate::shadow::{LightColors, ShadowSettings};
 
 /// The light the user edits: the paper's directional + ambient model, plus a
 /// colour for each part (white = the paper's model; the colours tint the
@@ -51,6 +52,15 @@ impl LightEdit {
     #[must_use]
     pub fn light(&self) -> Light {
         Light::new(Vec3::from(self.direction), self.strength, self.ambient)
+    }
+
+    /// The colours of the two terms (for the shadow).
+    #[must_use]
+    pub fn colors(&self) -> LightColors {
+        LightColors {
+            direct: self.color,
+            ambient: self.ambient_color,
+        }
     }
 
     /// Whether both colours are white (the shading is then one channel).
@@ -167,6 +177,9 @@ pub struct Edit {
     pub albedo: AlbedoControls,
     /// Run the re-shading stage (off: the Lambertian shading is shown, to compare).
     pub reshading: bool,
+    /// The object's shadow (projects saved before it existed read the default).
+    #[serde(default)]
+    pub shadow: ShadowSettings,
 }
 
 impl Default for Edit {
@@ -179,6 +192,7 @@ impl Default for Edit {
             light: LightEdit::default(),
             albedo: AlbedoControls::default(),
             reshading: true,
+            shadow: ShadowSettings::default(),
         }
     }
 }

@@ -32,11 +32,13 @@ pub enum Layer {
     Refined,
     /// Harmonized composite albedo `A^h`.
     HarmonizedAlbedo,
+    /// What the object's shadow multiplies the background's shading by (white: untouched).
+    Shadow,
 }
 
 impl Layer {
-    /// Every layer, in digit-key order (1..9, then 0).
-    pub const ALL: [Layer; 10] = [
+    /// Every layer, in key order (1..9, then 0, then H for the shadow).
+    pub const ALL: [Layer; 11] = [
         Layer::Composite,
         Layer::Albedo,
         Layer::Shading,
@@ -47,6 +49,7 @@ impl Layer {
         Layer::Lambertian,
         Layer::Refined,
         Layer::HarmonizedAlbedo,
+        Layer::Shadow,
     ];
 
     /// The panes of the 2x2 grid, in reading order.
@@ -71,14 +74,15 @@ impl Layer {
             Layer::Lambertian => "Lambertian shading",
             Layer::Refined => "Refined shading",
             Layer::HarmonizedAlbedo => "Harmonized albedo",
+            Layer::Shadow => "Shadow",
         }
     }
 
-    /// The digit key that maximises it.
+    /// The key that maximises it (a digit; H for the shadow).
     #[must_use]
     pub fn key(self) -> egui::Key {
         use egui::Key;
-        const KEYS: [Key; 10] = [
+        const KEYS: [Key; 11] = [
             Key::Num1,
             Key::Num2,
             Key::Num3,
@@ -89,6 +93,7 @@ impl Layer {
             Key::Num8,
             Key::Num9,
             Key::Num0,
+            Key::H,
         ];
         let i = Layer::ALL.iter().position(|&l| l == self).unwrap_or(0);
         KEYS[i]

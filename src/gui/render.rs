@@ -4,6 +4,7 @@
 //! (Lambertian shading and recombination, redone on every drag frame), plus
 //! the light colours of [`LightEdit::tint`].
 
+use eframe::egui::{Color32, ColorImage};
 use rayon::prelude::*;
 
 use crate::buffer::{Plane, Rect, Rgb};
@@ -13,6 +14,7 @@ use crate::output::change_ratio;
 use crate::pipeline::{ObjectAnalysis, Relit};
 use crate::reshade::{ReshadeInput, Reshader};
 use crate::shading::lambertian_composite;
+use crate::shadow::ShadowLayer;
 
 use super::edit::{AlbedoControls, LightEdit};
 
@@ -262,6 +264,123 @@ pub fn preview(
         composite,
         shading,
         lambertian: lamb,
+    }
+}
+
+/// The live preview over a display `region` (the object's crop, and the
+/// object's shadow now and on the last frame), ready to upload.
+pub struct RegionImages {
+    pub region: Rect,
+    pub composite: ColorImage,
+    /// The shading shown (refined or Lambertian) with the shadow.
+    pub shading: ColorImage,
+    pub lambertian: ColorImage,
+    /// The shadow's multiplier on the background's shading, grey (white: none).
+    pub shadow: ColorImage,
+}
+
+/// Display background images the region is drawn over.
+pub struct RegionBase<'a> {
+    /// The background without the object (what lies outside the crop).
+    pub composite: &'a ColorImage,
+    /// The background's shading layer as displayed.
+    pub shading: &'a ColorImage,
+}
+
+/// Builds the [`RegionImages`]: inside the crop the preview's pixels (its
+/// shading only under the object, the background's layer around it),
+/// elsewhere the background's, and the `shadow` darkening the background's
+/// share `(1 - a)` of every pixel it reaches (display values decoded,
+/// multiplied and re-encoded, as the export does in linear light).
+#[must_use]
+pub fn preview_region(
+    region: Rect,
+    px: &PreviewPixels,
+    mask: &Plane,
+    base: &RegionBase<'_>,
+    shadow: Option<&ShadowLayer>,
+    lut: &SrgbLut,
+) -> RegionImages {
+    let decode = crate::color::Transfer::Srgb.lut_u8();
+    let crop = px.rect;
+    let bw = base.composite.width();
+    let n = region.width * region.height;
+    let mut comp = vec![Color32::BLACK; n];
+    let mut shading = vec![Color32::BLACK; n];
+    let mut lamb = vec![Color32::BLACK; n];
+    let mut shad = vec![Color32::WHITE; n];
+    let w = region.width.max(1);
+    comp.par_chunks_mut(w)
+        .zip(shading.par_chunks_mut(w))
+        .zip(lamb.par_chunks_mut(w))
+        .zip(shad.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(ry, (((crow, srow), lrow), hrow))| {
+            let y = region.y + ry;
+            for rx in 0..region.width {
+                let x = region.x + rx;
+                let src = y * bw + x;
+                let base_c = base
+                    .composite
+                    .pixels
+                    .get(src)
+                    .copied()
+                    .unwrap_or(Color32::BLACK);
+                let base_s = base
+                    .shading
+                    .pixels
+                    .get(src)
+                    .copied()
+                    .unwrap_or(Color32::BLACK);
+                let in_crop = x >= crop.x
+                    && y >= crop.y
+                    && x < crop.x + crop.width
+                    && y < crop.y + crop.height;
+                let (a, c, s, l) = if in_crop {
+                    let i = (y - crop.y) * crop.width + (x - crop.x);
+                    let a = mask.data[i];
+                    let rgba = |p: [u8; 4]| Color32::from_rgb(p[0], p[1], p[2]);
+                    if a <= 0.0 {
+                        (0.0, rgba(px.composite[i]), base_s, base_s)
+                    } else {
+                        (
+                            a,
+                            rgba(px.composite[i]),
+                            rgba(px.shading[i]),
+                            rgba(px.lambertian[i]),
+                        )
+                    }
+                } else {
+                    (0.0, base_c, base_s, base_s)
+                };
+                let dark = shadow.and_then(|sh| sh.darkening_at(x, y));
+                let Some(d) = dark.filter(|_| a < 1.0) else {
+                    crow[rx] = c;
+                    srow[rx] = s;
+                    lrow[rx] = l;
+                    continue;
+                };
+                let f = d.map(|v| 1.0 - (1.0 - a) * v);
+                let fl = crate::color::luminance(f);
+                let scale = |v: u8, k: f32| lut.encode(decode[v as usize] * k);
+                crow[rx] =
+                    Color32::from_rgb(scale(c.r(), f[0]), scale(c.g(), f[1]), scale(c.b(), f[2]));
+                let grey = |p: Color32| {
+                    let g = scale(p.r(), fl);
+                    Color32::from_gray(g)
+                };
+                srow[rx] = grey(s);
+                lrow[rx] = grey(l);
+                hrow[rx] = Color32::from_gray(lut.encode(fl));
+            }
+        });
+    let size = [region.width, region.height];
+    RegionImages {
+        region,
+        composite: ColorImage::new(size, comp),
+        shading: ColorImage::new(size, shading),
+        lambertian: ColorImage::new(size, lamb),
+        shadow: ColorImage::new(size, shad),
     }
 }
 

@@ -15,8 +15,9 @@ use crate::compose::{paste, Placement};
 use crate::decode::{check_mask, load_mask, load_raster};
 use crate::light::Light;
 use crate::pipeline::{
-    analyse_object_steps, analyse_scene_steps, match_light_scale, object_crop, object_rect,
-    render_full, AnalysisStep, Harmonization, ObjectAnalysis, Options, SceneAnalysis, Stages,
+    analyse_object_steps, analyse_scene_steps, cast_shadow, match_light_scale, object_crop,
+    object_rect, render_full, shadow_geometry, AnalysisStep, Harmonization, ObjectAnalysis,
+    Options, SceneAnalysis, ShadowGeometry, Stages,
 };
 use crate::raster::Raster;
 use crate::resample::{fit_within, resize_plane, resize_rgb};
@@ -112,6 +113,8 @@ pub struct Placed {
     pub estimate: Light,
     /// Display brightness of the crop's shading.
     pub shading_gain: f32,
+    /// Where the object's shadow falls from, in display pixels, or why it casts none.
+    pub shadow: std::result::Result<Arc<ShadowGeometry>, String>,
     /// Display images of every layer at display size; the live preview then
     /// rewrites the crop of the changing ones.
     pub images: HashMap<Layer, ColorImage>,
@@ -195,6 +198,7 @@ pub fn load_scene(
     images.insert(Layer::Mask, black);
     images.insert(Layer::Composite, original.clone());
     images.insert(Layer::Original, original);
+    images.insert(Layer::Shadow, ColorImage::filled([dw, dh], Color32::WHITE));
     Ok(SceneData {
         path,
         full: Arc::new(full),
@@ -331,6 +335,9 @@ pub fn analyse_placed(
         Ok(jc.stage(object_stage(step))?)
     })?;
     let estimate = match_light_scale(&scene.analysis.light, &analysis);
+    let display_size = (scene.display.width(), scene.display.height());
+    let shadow =
+        shadow_geometry(&scene.analysis.normals, display_size, &analysis, false).map(Arc::new);
     jc.stage(4)?;
     let surround = analysis.mask.map(|a| if a <= 0.0 { 1.0 } else { 0.0 });
     let gain = shading_gain(&analysis.intrinsic.shading, Some(&surround));
@@ -363,6 +370,7 @@ pub fn analyse_placed(
         mask: Arc::new(mask),
         estimate,
         shading_gain: gain,
+        shadow,
         images,
     })
 }
@@ -502,7 +510,20 @@ pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
         lam.clone()
     };
     let relit = render::relit(&object, &light, lam, refined, &alb);
-    let out = render_full(&composite, &mask, &object, &relit, t);
+    let size = (composite.width(), composite.height());
+    let shadow_opts = Options {
+        shadow: req.edit.shadow,
+        ..req.opts
+    };
+    let (shadow, _) = cast_shadow(
+        &req.scene.analysis,
+        &object,
+        size,
+        &light.light(),
+        light.colors(),
+        &shadow_opts,
+    );
+    let out = render_full(&composite, &mask, &object, &relit, shadow.as_ref(), t);
     jc.stage(5)?;
     match &req.target {
         ExportTarget::Composite { path, format } => {
@@ -517,6 +538,7 @@ pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
                 relit,
                 light: light.light(),
                 light_origin: req.light_origin,
+                shadow,
             };
             h.write_layers(dir, &req.stages)?;
             write_composite(
