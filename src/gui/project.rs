@@ -69,7 +69,9 @@ impl Project {
             ),
             None => bail!("no \"version\" field"),
         }
-        let p: Project = serde_json::from_str(text)?;
+        let mut p: Project = serde_json::from_str(text)?;
+        // Out-of-range shadow controls (a hand-edited file) are brought into range.
+        p.edit.shadow = p.edit.shadow.clamped();
         let l = &p.edit.light;
         let finite = l
             .direction
@@ -182,6 +184,19 @@ mod tests {
         old.as_object_mut().unwrap().remove("light_origin");
         let old = Project::parse(&old.to_string()).unwrap();
         assert_eq!(old.light_origin, LightOrigin::Set);
+        // Projects from before shadows read the default shadow; out-of-range controls are clamped.
+        let mut v: serde_json::Value = serde_json::to_value(&pr).unwrap();
+        v["edit"].as_object_mut().unwrap().remove("shadow");
+        assert_eq!(
+            Project::parse(&v.to_string()).unwrap().edit.shadow,
+            crate::shadow::ShadowSettings::default()
+        );
+        v["edit"]["shadow"] =
+            serde_json::json!({"enabled": false, "opacity": 7.0, "softness": -2.0});
+        let s = Project::parse(&v.to_string()).unwrap().edit.shadow;
+        assert_eq!((s.enabled, s.opacity, s.softness), (false, 1.0, 0.0));
+        v["edit"]["shadow"] = serde_json::json!({"enabled": true, "darkness": 1.0});
+        assert!(Project::parse(&v.to_string()).is_err());
     }
 
     #[test]
