@@ -44,8 +44,13 @@ use crate::light::Light;
 /// (opacity 0.7), 0.0759 and 0.0852 (a silhouette extruded too deep fills
 /// the space between a table's legs).
 pub const THICKNESS: f32 = 0.35;
-/// Penumbra radius per pixel of distance from the contact, at softness 1.
-pub const PENUMBRA: f32 = 0.06;
+/// Penumbra radius per pixel of distance between occluder and receiver, at
+/// softness 1. On the "select" renders the band RMSE falls steadily with more
+/// blur (0.0720, 0.0718, 0.0714, 0.0710, 0.0705 for 0.03, 0.06, 0.12, 0.18,
+/// 0.24: a soft shadow in the wrong place costs less than a crisp one), so
+/// this is a judgement, not the optimum: soft enough for indoor light, still
+/// a visible edge under a sun; Softness changes it.
+pub const PENUMBRA: f32 = 0.12;
 /// Reach of the contact shadow below the base, as a fraction of the object's height, at softness 1.
 pub const AO_REACH: f32 = 0.05;
 /// Darkness of the contact shadow at the contact line.
@@ -56,6 +61,8 @@ pub const AO_AMBIENT: f32 = 0.5;
 const FLOOR_COS: f32 = 0.906;
 /// Pitch of the assumed floor (the classical layout prior's).
 pub const ASSUMED_PITCH_DEG: f32 = 30.0;
+/// Lowest elevation (sine) the penumbra's growth assumes (about 9 degrees).
+const MIN_PENUMBRA_SIN: f32 = 0.15;
 /// Lowest light elevation above the floor (sine): lower lights cast 20x-height shadows.
 const MIN_ELEVATION_SIN: f32 = 0.05;
 /// Occlusion below this is none (so the untouched region is exact).
@@ -712,6 +719,9 @@ pub fn cast(
         return None;
     }
     let s = shadow_step(l, n_g);
+    // Occluder-to-receiver distance per pixel of height: 1 / sin(elevation)
+    // (a low light's shadow lands far away, and blurs as much more).
+    let reach_per_height = 1.0 / l.dot(n_g).max(MIN_PENUMBRA_SIN);
     let h_obj = caster.height();
     let width = (caster.right - caster.left).max(1.0);
     let depth_rows = THICKNESS * width * depth_rows_per_unit(n_g);
@@ -720,7 +730,7 @@ pub fn cast(
 
     // Region: the object, its floor shadow (tip at the full height, thickness
     // and penumbra), the contact shadow, and walls above it.
-    let reach = soft * PENUMBRA * h_obj * 2.0 + ao_sigma * 3.0 + 2.0;
+    let reach = soft * PENUMBRA * h_obj * reach_per_height * 2.0 + ao_sigma * 3.0 + 2.0;
     let tip = s * h_obj;
     let xs = [
         caster.left,
@@ -777,7 +787,7 @@ pub fn cast(
     let ms = caster.scale;
     let (rx, ry) = (caster.rect.x as f32, caster.rect.y as f32);
     let contact = caster.contact;
-    let pad = soft * PENUMBRA * 2.0 * h_obj + 1.0;
+    let pad = soft * PENUMBRA * 2.0 * h_obj * reach_per_height + 1.0;
     let bbox = RayBox {
         left: caster.left - pad,
         right: caster.right + pad,
@@ -813,7 +823,7 @@ pub fn cast(
                     .map_or(0.0, |t| {
                         let uo = u - t * s.x;
                         let vo = contact - h_r - t;
-                        let radius = (soft * PENUMBRA * t + 0.5) * ms;
+                        let radius = (soft * PENUMBRA * t * reach_per_height + 0.5) * ms;
                         sample_pyramid(&levels, (uo - rx) * ms, (vo - ry) * ms, radius)
                     });
                 // Contact shadow on the floor along the base.
@@ -1063,7 +1073,11 @@ mod tests {
         let m = s.full_matte(300, 200);
         // 30 degrees above the floor: the top's shadow climbs 10..20 px up the wall.
         assert!(m.get(150, 90) > 0.3, "on the wall: {}", m.get(150, 90));
-        assert_eq!(m.get(150, 70), 0.0, "above the top's shadow");
+        assert!(
+            m.get(150, 70) < 0.1,
+            "above the top's shadow (penumbra only): {}",
+            m.get(150, 70)
+        );
         // Normals that face the camera everywhere: assumed floor.
         let flat = Normals::filled(150, 100, Vec3::Z);
         assert_eq!(

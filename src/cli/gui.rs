@@ -29,6 +29,9 @@ pub struct GuiArgs {
     /// latency to the refined result, then exits.
     #[arg(long)]
     pub bench_drag: bool,
+    /// Start with the shadow tool on (drags in the composite pane move the shadow's tip).
+    #[arg(long)]
+    pub shadow_tool: bool,
     /// Window size in logical pixels.
     #[arg(long, value_name = "WxH", default_value = "1600x1000", value_parser = parse_size)]
     pub window: [f32; 2],
@@ -45,6 +48,7 @@ impl GuiArgs {
             project: None,
             screenshot: None,
             bench_drag: false,
+            shadow_tool: false,
             window: [1600.0, 1000.0],
         }
     }
@@ -86,6 +90,7 @@ pub fn run(args: &GuiArgs, setup: &StageSetup, _verbose: bool) -> Result<()> {
         backend_label: backend_label(),
         stages: setup.stages.clone(),
         recent_path: relight::gui::project::RecentFiles::default_path(),
+        shadow_tool: args.shadow_tool,
         ..EditorConfig::default()
     };
     if args.bench_drag {

@@ -56,6 +56,8 @@ pub struct EditorConfig {
     pub backend_label: String,
     /// Where the recent-files list lives (`None`: not persisted).
     pub recent_path: Option<PathBuf>,
+    /// Start with the shadow tool on.
+    pub shadow_tool: bool,
 }
 
 impl Default for EditorConfig {
@@ -71,6 +73,7 @@ impl Default for EditorConfig {
             demo_size: super::demo::DEMO_SIZE,
             backend_label: "built-in (CPU)".into(),
             recent_path: None,
+            shadow_tool: false,
         }
     }
 }
@@ -281,7 +284,7 @@ impl EditorApp {
             last_exported: None,
             stats: Stats::default(),
             shortcuts_open: false,
-            shadow_tool: false,
+            shadow_tool: config.shadow_tool,
             shadow_rect: None,
             config,
         }
