@@ -3,6 +3,8 @@
 #
 #   training/run.sh            all steps in order (each one resumable: rerun to continue)
 #   training/run.sh STEP ...   only these steps (setup render prepare train export eval)
+#   training/run.sh setup render-held-out shadow-eval
+#                              the shadow check (training/shadow_eval.py) on the held-out scenes
 #
 # Environment: SCENES (default 400: scene ids 0..SCENES-1), SPP (64), MINUTES (training
 # minutes for this call, default 50), RELIGHT_BIN (default target/release/relight, then
@@ -18,12 +20,12 @@ MINUTES=${MINUTES:-50}
 
 setup() {
   [ -x "$PY" ] || "${PYTHON:-python3}" -m venv "$VENV"
-  if ! "$PY" -c "import torch, mitsuba, onnx, onnxruntime, numpy" 2>/dev/null; then
+  if ! "$PY" -c "import torch, mitsuba, onnx, onnxruntime, numpy, PIL" 2>/dev/null; then
     "$PY" -m pip install -q --upgrade pip
     # CPU wheels when that index is reachable; else PyPI's (CUDA-enabled, runs on CPU).
     "$PY" -m pip install torch --index-url https://download.pytorch.org/whl/cpu 2>/dev/null \
       || "$PY" -m pip install torch
-    "$PY" -m pip install mitsuba onnx onnxruntime numpy
+    "$PY" -m pip install mitsuba onnx onnxruntime numpy pillow
   fi
   # Mitsuba's llvm_ad_rgb variant (~4x faster than scalar_rgb) needs LLVM 19;
   # render.py probes it and falls back to scalar_rgb.
@@ -37,6 +39,13 @@ prepare() { nice -n 19 "$PY" training/prepare.py; }
 train()   { nice -n 19 "$PY" training/train.py --minutes "$MINUTES"; }
 export_() { nice -n 19 "$PY" training/export.py --json training/export_results.json; }
 eval_()   { nice -n 19 "$PY" training/eval.py --json training/eval_results.json; }
+# Held-out scenes only (ids 9, 19, ... 299), for the shadow check.
+render_held_out() { nice -n 19 "$PY" training/render/render.py --start 9 --count 30 --stride 10 --spp "$SPP"; }
+shadow_eval() {
+  for split in select test; do
+    nice -n 19 "$PY" training/shadow_eval.py --split $split --json training/shadow_eval_$split.json
+  done
+}
 
 steps=("$@")
 [ ${#steps[@]} -gt 0 ] || steps=(setup render prepare train export eval)
@@ -45,6 +54,7 @@ for s in "${steps[@]}"; do
   case $s in
     setup) setup ;; render) render ;; prepare) prepare ;; train) train ;;
     export) export_ ;; eval) eval_ ;;
+    render-held-out) render_held_out ;; shadow-eval) shadow_eval ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
 done
