@@ -1,8 +1,9 @@
 //! Per-stage timings (DESIGN §2) on generated inputs: each stage at 1 MP, the
 //! light fit at 512x384, and `harmonize` end to end on a 2000x1333 composite
 //! (the shared real `cone_chair` composite when `../shared/examples` exists,
-//! else a generated one), and the editor's per-drag-frame preview on a 1 MP
-//! crop. Run with `cargo bench --bench stages`.
+//! else a generated one), the object's shadow for one light on a 1 MP
+//! composite, and the editor's per-drag-frame preview on a 1 MP crop (with
+//! the `gui` feature). Run with `cargo bench --bench stages`.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -158,10 +159,47 @@ fn end_to_end(c: &mut Criterion) {
     g.finish();
 }
 
+/// The shadow for one light (what every light-drag frame recomputes): the
+/// ray-max pass over the object's mask and the receivers over the shadow's
+/// region, on a 1224x816 composite, at 1:1 (the editor) and on the CLI's grid.
+fn shadow_cast(c: &mut Criterion) {
+    use relight::shadow::{cast, Caster, Ground, LightColors, ShadowSettings};
+    let (w, h) = (1224, 816);
+    let (_, mask) = scene(w, h);
+    let rect = Rect {
+        x: 0,
+        y: 0,
+        width: w,
+        height: h,
+    };
+    let caster = Caster::new(&mask, rect).unwrap_or_else(|| panic!("mask selects nothing"));
+    let ground = Ground::assumed();
+    let light = Light::new(Vec3::new(-0.7, 0.5, 0.5), 1.0, 0.3);
+    let mut g = c.benchmark_group("shadow");
+    g.sample_size(20);
+    for (name, grid) in [("1:1", usize::MAX), ("1024 grid", 1024)] {
+        g.bench_function(format!("cast on 1224x816 ({name})"), |b| {
+            b.iter(|| {
+                black_box(cast(
+                    &caster,
+                    &ground,
+                    &light,
+                    LightColors::default(),
+                    ShadowSettings::default(),
+                    (w, h),
+                    grid,
+                ))
+            })
+        });
+    }
+    g.finish();
+}
+
 /// The editor's fast path per drag frame (`gui::render::preview`: Lambertian
 /// shading, recombination, display encoding of three panes) on a 1 MP crop,
 /// without the texture upload and rendering that `relight gui --bench-drag`
 /// adds.
+#[cfg(feature = "gui")]
 fn editor_preview(c: &mut Criterion) {
     use relight::gui::edit::LightEdit;
     use relight::gui::render::{preview, SrgbLut};
@@ -189,11 +227,15 @@ fn editor_preview(c: &mut Criterion) {
     g.finish();
 }
 
+#[cfg(feature = "gui")]
 criterion_group!(
     benches,
     stages_at_1mp,
     light_fit,
     end_to_end,
+    shadow_cast,
     editor_preview
 );
+#[cfg(not(feature = "gui"))]
+criterion_group!(benches, stages_at_1mp, light_fit, end_to_end, shadow_cast);
 criterion_main!(benches);

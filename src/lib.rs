@@ -17,6 +17,7 @@ pub mod depth;
 pub mod error;
 pub mod export;
 pub mod filter;
+#[cfg(feature = "gui")]
 pub mod gui;
 pub mod harmonize;
 pub mod infer;

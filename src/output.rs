@@ -48,7 +48,7 @@ pub fn apply_change(
     if lw == 0 || lh == 0 || rect.width == 0 || rect.height == 0 {
         return;
     }
-    let region = shadow.map_or(rect, |s| union(rect, s.rect));
+    let region = shadow.map_or(rect, |s| union(rect, s.extent));
     let same_size = (lw, lh) == (rect.width, rect.height);
     let guide = change.original.map(|p| (luminance(p) + LOG_EPS).ln());
     let coeffs: Vec<(Plane, Plane)> = (0..3)

@@ -747,7 +747,7 @@ impl Harmonization {
             background_size: [s.image.width, s.image.height],
             light: self.light.to_json(),
             light_origin: self.light_origin,
-            shadow_rect: self.shadow.as_ref().map(|s| s.rect),
+            shadow_rect: self.shadow.as_ref().map(|s| s.extent),
             fit_rms: s.fit.map(|f| f.rms),
             fit_valid_pixels: s.fit.map(|f| f.valid_pixels),
             albedo_edit: r.edit,
@@ -964,7 +964,7 @@ mod tests {
         }
         assert!(darker > 100, "the shadow darkened {darker} pixels");
         // Light from the left: the shadow lies right of the box.
-        assert!(shadow.rect.x + shadow.rect.width > 125);
+        assert!(shadow.extent.x + shadow.extent.width > 125);
         assert!(matte.get(140, 106) > matte.get(60, 106));
         // Off: nothing outside the mask changes.
         let off = run(&Options {

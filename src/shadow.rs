@@ -61,6 +61,8 @@ pub const AO_AMBIENT: f32 = 0.5;
 const FLOOR_COS: f32 = 0.906;
 /// Pitch of the assumed floor (the classical layout prior's).
 pub const ASSUMED_PITCH_DEG: f32 = 30.0;
+/// Long side of the caster's mask grid (the object's crop is resampled to it).
+pub const CASTER_SIZE: usize = 256;
 /// Lowest elevation (sine) the penumbra's growth assumes (about 9 degrees).
 const MIN_PENUMBRA_SIN: f32 = 0.15;
 /// Lowest light elevation above the floor (sine): lower lights cast 20x-height shadows.
@@ -339,10 +341,19 @@ impl Caster {
     /// `rect` of the composite. `None` when the mask selects nothing.
     #[must_use]
     pub fn new(mask: &Plane, rect: Rect) -> Option<Self> {
-        let (w, h) = (mask.width, mask.height);
-        if w == 0 || h == 0 || rect.width == 0 || rect.height == 0 {
+        if mask.width == 0 || mask.height == 0 || rect.width == 0 || rect.height == 0 {
             return None;
         }
+        // The shadow is soft: its caster needs no more than CASTER_SIZE pixels
+        // (the ray-max passes are then ~1 ms whatever the object's size).
+        let (w, h) = crate::resample::fit_within(mask.width, mask.height, CASTER_SIZE);
+        let small;
+        let mask = if (w, h) == (mask.width, mask.height) {
+            mask
+        } else {
+            small = crate::resample::resize_plane(mask, w, h);
+            &small
+        };
         let bbox = bounding_box(mask, 0.5).or_else(|| bounding_box(mask, 0.0))?;
         let scale = w as f32 / rect.width as f32;
         let bottom_m = bbox.y + bbox.height; // one past the lowest row
@@ -512,7 +523,10 @@ fn sample_level(p: &Plane, x: f32, y: f32, level: usize) -> f32 {
 
 /// Trilinear sample of the pyramid with a blur radius in level-0 pixels.
 fn sample_pyramid(levels: &[Plane], x: f32, y: f32, radius: f32) -> f32 {
-    let l = radius.max(0.5).log2().clamp(0.0, (levels.len() - 1) as f32);
+    if radius <= 1.0 {
+        return sample_level(&levels[0], x, y, 0);
+    }
+    let l = radius.log2().clamp(0.0, (levels.len() - 1) as f32);
     let l0 = l.floor() as usize;
     let l1 = (l0 + 1).min(levels.len() - 1);
     let f = l - l0 as f32;
@@ -572,8 +586,11 @@ impl Default for LightColors {
 /// A computed shadow over a region of the composite.
 #[derive(Clone, Debug)]
 pub struct ShadowLayer {
-    /// The composite region it covers (nothing outside is shadowed).
+    /// The composite region its grid covers.
     pub rect: Rect,
+    /// The part of `rect` where it darkens anything (the bounding box of its
+    /// non-zero cells, widened by the bilinear reach): nothing outside is touched.
+    pub extent: Rect,
     /// Occlusion 0..1 (opacity applied) on a grid over `rect`.
     pub matte: Plane,
     /// `1 - shadowed / unshadowed shading` per channel on the same grid; 0 where `matte` is 0.
@@ -594,8 +611,8 @@ impl ShadowLayer {
     #[inline]
     #[must_use]
     pub fn darkening_at(&self, x: usize, y: usize) -> Option<[f32; 3]> {
-        let r = self.rect;
-        if x < r.x || y < r.y || x >= r.x + r.width || y >= r.y + r.height {
+        let (r, e) = (self.rect, self.extent);
+        if x < e.x || y < e.y || x >= e.x + e.width || y >= e.y + e.height {
             return None;
         }
         let (w, h) = (self.matte.width, self.matte.height);
@@ -630,11 +647,72 @@ impl ShadowLayer {
         (matte >= MATTE_EPS).then_some(out)
     }
 
+    /// Calls `f(x, darkening)` for each composite pixel of row `y` in
+    /// `x0..x1` the shadow reaches: [`ShadowLayer::darkening_at`] with the
+    /// bilinear weights computed once per row and column (the preview's path).
+    pub fn for_each_in_row(
+        &self,
+        y: usize,
+        x0: usize,
+        x1: usize,
+        mut f: impl FnMut(usize, [f32; 3]),
+    ) {
+        let (r, e) = (self.rect, self.extent);
+        if y < e.y || y >= e.y + e.height {
+            return;
+        }
+        let (x0, x1) = (x0.max(e.x), x1.min(e.x + e.width));
+        if x1 <= x0 {
+            return;
+        }
+        let (w, h) = (self.matte.width, self.matte.height);
+        let (sx, sy) = self.grid_scale();
+        let gy = ((y - r.y) as f32 + 0.5) * sy - 0.5;
+        let j0f = gy.floor();
+        let fy = gy - j0f;
+        let j0 = (j0f.clamp(0.0, (h - 1) as f32)) as usize;
+        let j1 = ((j0f + 1.0).clamp(0.0, (h - 1) as f32)) as usize;
+        let (m0, m1) = (
+            &self.matte.data[j0 * w..(j0 + 1) * w],
+            &self.matte.data[j1 * w..(j1 + 1) * w],
+        );
+        let (d0, d1) = (
+            &self.darkening.data[j0 * w..(j0 + 1) * w],
+            &self.darkening.data[j1 * w..(j1 + 1) * w],
+        );
+        for x in x0..x1 {
+            let gx = ((x - r.x) as f32 + 0.5) * sx - 0.5;
+            let i0f = gx.floor();
+            let fx = gx - i0f;
+            let i0 = (i0f.clamp(0.0, (w - 1) as f32)) as usize;
+            let i1 = ((i0f + 1.0).clamp(0.0, (w - 1) as f32)) as usize;
+            let taps = [
+                (i0, m0, d0, (1.0 - fx) * (1.0 - fy)),
+                (i1, m0, d0, fx * (1.0 - fy)),
+                (i0, m1, d1, (1.0 - fx) * fy),
+                (i1, m1, d1, fx * fy),
+            ];
+            let mut matte = 0.0f32;
+            let mut out = [0.0f32; 3];
+            for (i, m, d, wgt) in taps {
+                if m[i] > 0.0 {
+                    matte += wgt * m[i];
+                    for c in 0..3 {
+                        out[c] += wgt * d[i][c];
+                    }
+                }
+            }
+            if matte >= MATTE_EPS {
+                f(x, out);
+            }
+        }
+    }
+
     /// The occlusion at composite pixel `(x, y)` (bilinear; 0 outside).
     #[must_use]
     pub fn matte_at(&self, x: usize, y: usize) -> f32 {
-        let r = self.rect;
-        if x < r.x || y < r.y || x >= r.x + r.width || y >= r.y + r.height {
+        let (r, e) = (self.rect, self.extent);
+        if x < e.x || y < e.y || x >= e.x + e.width || y >= e.y + e.height {
             return 0.0;
         }
         let (sx, sy) = self.grid_scale();
@@ -827,15 +905,15 @@ pub fn cast(
                         sample_pyramid(&levels, (uo - rx) * ms, (vo - ry) * ms, radius)
                     });
                 // Contact shadow on the floor along the base.
-                let ao = if h_r <= 0.0 {
+                let d_ao = (v - contact) / ao_sigma;
+                let ao = if h_r <= 0.0 && d_ao.abs() < 3.0 {
                     let col = ((u - rx) * ms) as isize;
                     let fp = if col >= 0 {
                         caster.footprint.get(col as usize).copied().unwrap_or(0.0)
                     } else {
                         0.0
                     };
-                    let d = (v - contact) / ao_sigma;
-                    AO_STRENGTH * fp * (-d * d).exp()
+                    AO_STRENGTH * fp * (-d_ao * d_ao).exp()
                 } else {
                     0.0
                 };
@@ -858,11 +936,21 @@ pub fn cast(
                 drow[i] = dk;
             }
         });
-    if matte.data.iter().all(|&m| m <= 0.0) {
-        return None;
-    }
+    let cells = bounding_box(&matte, 0.0)?;
+    // Cells cover [x0 * gsx, (x1 + 1) * gsx); the bilinear reach adds one cell each side.
+    let px0 = ((cells.x as f32 - 1.0) * gsx).floor().max(0.0) as usize;
+    let py0 = ((cells.y as f32 - 1.0) * gsy).floor().max(0.0) as usize;
+    let px1 = (((cells.x + cells.width + 1) as f32 * gsx).ceil() as usize).min(rect.width);
+    let py1 = (((cells.y + cells.height + 1) as f32 * gsy).ceil() as usize).min(rect.height);
+    let extent = Rect {
+        x: rect.x + px0,
+        y: rect.y + py0,
+        width: px1.saturating_sub(px0).max(1),
+        height: py1.saturating_sub(py0).max(1),
+    };
     Some(ShadowLayer {
         rect,
+        extent,
         matte,
         darkening,
     })

@@ -42,6 +42,7 @@ pub enum Command {
     /// Estimate the light (direction, strength, ambient) of a photo.
     EstimateLight(EstimateLightArgs),
     /// Open the interactive editor (also: `relight` with no arguments).
+    #[cfg(feature = "gui")]
     Gui(super::gui::GuiArgs),
     /// Show the inference backend and each model slot; --bench times the models.
     Models(super::models::ModelsArgs),

@@ -26,6 +26,7 @@ use super::args::{
 pub fn run(cli: Cli) -> Result<()> {
     let verbose = cli.verbose;
     match &cli.command {
+        #[cfg(feature = "gui")]
         None => {
             if super::gui::has_display() {
                 super::gui::run(
@@ -38,6 +39,12 @@ pub fn run(cli: Cli) -> Result<()> {
                 bail!("the editor needs a display (DISPLAY or WAYLAND_DISPLAY is not set); the commands above run without one")
             }
         }
+        #[cfg(not(feature = "gui"))]
+        None => {
+            usage();
+            bail!("this relight was built without the editor (the `gui` feature); the commands above run without it")
+        }
+        #[cfg(feature = "gui")]
         Some(Command::Gui(a)) => super::gui::run(a, &stage_setup(&cli)?, verbose),
         Some(Command::Harmonize(a)) => harmonize_cmd(a, &stage_setup(&cli)?, verbose),
         Some(Command::Compose(a)) => compose_cmd(a, &stage_setup(&cli)?, verbose),
@@ -335,7 +342,7 @@ fn report(h: &Harmonization, stages: &Stages, decode_s: f64, run_s: f64, total_s
     match &h.shadow {
         Some(s) => eprintln!(
             "shadow: {}x{} px at ({}, {})",
-            s.rect.width, s.rect.height, s.rect.x, s.rect.y
+            s.extent.width, s.extent.height, s.extent.x, s.extent.y
         ),
         None => eprintln!("shadow: none"),
     }

@@ -3,6 +3,7 @@
 
 mod args;
 mod commands;
+#[cfg(feature = "gui")]
 mod gui;
 mod models;
 

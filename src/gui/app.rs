@@ -130,6 +130,10 @@ struct ExportUi {
     layers_dir: String,
 }
 
+/// Long side of the grid the live preview computes the shadow on (display
+/// pixels are then sampled bilinearly from it; the shadow is soft).
+const PREVIEW_SHADOW_GRID: usize = 256;
+
 /// How long placement input must rest before the object is re-analysed and an undo step recorded.
 const SETTLE: Duration = Duration::from_millis(250);
 
@@ -996,13 +1000,13 @@ impl EditorApp {
                 self.edit.light.colors(),
                 self.edit.shadow,
                 (scene.display.width(), scene.display.height()),
-                usize::MAX,
+                PREVIEW_SHADOW_GRID,
             )
         });
         let mut region = px.rect;
         for r in shadow
             .as_ref()
-            .map(|s| s.rect)
+            .map(|s| s.extent)
             .into_iter()
             .chain(self.shadow_rect)
         {
@@ -1040,7 +1044,7 @@ impl EditorApp {
         upload(Layer::Shading, imgs.shading);
         upload(Layer::Lambertian, imgs.lambertian);
         upload(Layer::Shadow, imgs.shadow);
-        self.shadow_rect = shadow.map(|s| s.rect);
+        self.shadow_rect = shadow.map(|s| s.extent);
         self.shown = Some(key);
         self.stats.preview_times.push(t0.elapsed());
         if self.stats.preview_times.len() > 10_000 {

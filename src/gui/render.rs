@@ -310,6 +310,15 @@ pub fn preview_region(
     let mut lamb = vec![Color32::BLACK; n];
     let mut shad = vec![Color32::WHITE; n];
     let w = region.width.max(1);
+    let span = |r: Rect, y: usize| -> Option<(usize, usize)> {
+        if y < r.y || y >= r.y + r.height {
+            return None;
+        }
+        let x0 = r.x.max(region.x);
+        let x1 = (r.x + r.width).min(region.x + region.width);
+        (x1 > x0).then_some((x0, x1))
+    };
+    let rgb = |p: [u8; 4]| Color32::from_rgb(p[0], p[1], p[2]);
     comp.par_chunks_mut(w)
         .zip(shading.par_chunks_mut(w))
         .zip(lamb.par_chunks_mut(w))
@@ -317,62 +326,50 @@ pub fn preview_region(
         .enumerate()
         .for_each(|(ry, (((crow, srow), lrow), hrow))| {
             let y = region.y + ry;
-            for rx in 0..region.width {
-                let x = region.x + rx;
-                let src = y * bw + x;
-                let base_c = base
-                    .composite
-                    .pixels
-                    .get(src)
-                    .copied()
-                    .unwrap_or(Color32::BLACK);
-                let base_s = base
-                    .shading
-                    .pixels
-                    .get(src)
-                    .copied()
-                    .unwrap_or(Color32::BLACK);
-                let in_crop = x >= crop.x
-                    && y >= crop.y
-                    && x < crop.x + crop.width
-                    && y < crop.y + crop.height;
-                let (a, c, s, l) = if in_crop {
-                    let i = (y - crop.y) * crop.width + (x - crop.x);
-                    let a = mask.data[i];
-                    let rgba = |p: [u8; 4]| Color32::from_rgb(p[0], p[1], p[2]);
-                    if a <= 0.0 {
-                        (0.0, rgba(px.composite[i]), base_s, base_s)
-                    } else {
-                        (
-                            a,
-                            rgba(px.composite[i]),
-                            rgba(px.shading[i]),
-                            rgba(px.lambertian[i]),
-                        )
+            // The background as it is ...
+            let row = y * bw + region.x..y * bw + region.x + region.width;
+            if let (Some(c), Some(s)) = (
+                base.composite.pixels.get(row.clone()),
+                base.shading.pixels.get(row),
+            ) {
+                crow.copy_from_slice(c);
+                srow.copy_from_slice(s);
+                lrow.copy_from_slice(s);
+            }
+            // ... the relit crop over it (its shading only under the object) ...
+            if let Some((x0, x1)) = span(crop, y) {
+                for x in x0..x1 {
+                    let (i, r) = ((y - crop.y) * crop.width + (x - crop.x), x - region.x);
+                    crow[r] = rgb(px.composite[i]);
+                    if mask.data[i] > 0.0 {
+                        srow[r] = rgb(px.shading[i]);
+                        lrow[r] = rgb(px.lambertian[i]);
                     }
+                }
+            }
+            // ... and the shadow on the background's share of each pixel.
+            let Some(sh) = shadow else { return };
+            let scale = |v: u8, k: f32| lut.encode(decode[v as usize] * k);
+            let crop_span = span(crop, y);
+            sh.for_each_in_row(y, region.x, region.x + region.width, |x, d| {
+                let a = if crop_span.is_some_and(|(c0, c1)| x >= c0 && x < c1) {
+                    mask.data[(y - crop.y) * crop.width + (x - crop.x)]
                 } else {
-                    (0.0, base_c, base_s, base_s)
+                    0.0
                 };
-                let dark = shadow.and_then(|sh| sh.darkening_at(x, y));
-                let Some(d) = dark.filter(|_| a < 1.0) else {
-                    crow[rx] = c;
-                    srow[rx] = s;
-                    lrow[rx] = l;
-                    continue;
-                };
+                if a >= 1.0 {
+                    return;
+                }
+                let r = x - region.x;
                 let f = d.map(|v| 1.0 - (1.0 - a) * v);
                 let fl = crate::color::luminance(f);
-                let scale = |v: u8, k: f32| lut.encode(decode[v as usize] * k);
-                crow[rx] =
+                let c = crow[r];
+                crow[r] =
                     Color32::from_rgb(scale(c.r(), f[0]), scale(c.g(), f[1]), scale(c.b(), f[2]));
-                let grey = |p: Color32| {
-                    let g = scale(p.r(), fl);
-                    Color32::from_gray(g)
-                };
-                srow[rx] = grey(s);
-                lrow[rx] = grey(l);
-                hrow[rx] = Color32::from_gray(lut.encode(fl));
-            }
+                srow[r] = Color32::from_gray(scale(srow[r].r(), fl));
+                lrow[r] = Color32::from_gray(scale(lrow[r].r(), fl));
+                hrow[r] = Color32::from_gray(lut.encode(fl));
+            });
         });
     let size = [region.width, region.height];
     RegionImages {
