@@ -981,6 +981,20 @@ mod tests {
         Light::new(dir, 1.0, 0.25)
     }
 
+    /// The default shadow of `c` on a 300x200 composite, on a 1:1 grid.
+    fn cast_default(c: &Caster, g: &Ground, l: &Light) -> ShadowLayer {
+        cast(
+            c,
+            g,
+            l,
+            LightColors::default(),
+            ShadowSettings::default(),
+            (300, 200),
+            1000,
+        )
+        .expect("a shadow")
+    }
+
     #[test]
     fn caster_finds_its_base() {
         let c = box_caster();
@@ -1015,16 +1029,7 @@ mod tests {
         let c = box_caster();
         let g = Ground::assumed();
         let l = light(Vec3::new(-0.8, 0.6, 0.1));
-        let s = cast(
-            &c,
-            &g,
-            &l,
-            LightColors::default(),
-            ShadowSettings::default(),
-            (300, 200),
-            1000,
-        )
-        .unwrap();
+        let s = cast_default(&c, &g, &l);
         let full = s.full_matte(300, 200);
         // Light from the left: the floor to the right of the box, just behind the contact, is dark.
         assert!(full.get(200, 146) > 0.5, "{}", full.get(200, 146));
@@ -1148,16 +1153,7 @@ mod tests {
         assert_eq!(g.has_wall(0.0, 300.0), Some(100.0));
         // A front light throws the shadow up the wall behind the box.
         let l = light(Vec3::new(0.0, 0.0, 1.0));
-        let s = cast(
-            &c,
-            &g,
-            &l,
-            LightColors::default(),
-            ShadowSettings::default(),
-            (300, 200),
-            1000,
-        )
-        .unwrap();
+        let s = cast_default(&c, &g, &l);
         let m = s.full_matte(300, 200);
         // 30 degrees above the floor: the top's shadow climbs 10..20 px up the wall.
         assert!(m.get(150, 90) > 0.3, "on the wall: {}", m.get(150, 90));
