@@ -24,7 +24,7 @@ use crate::raster::Raster;
 use crate::resample::{fit_within, resize_plane, resize_rgb};
 use crate::reshade::{NoReshade, ReshadeInput, Reshader};
 use crate::shading::lambertian_composite;
-use crate::shadow::{Caster, Ground, LightColors, ShadowLayer, ShadowSettings};
+use crate::shadow::{Caster, Ground, LightColors, NoShadow, ShadowLayer, ShadowSettings};
 
 /// A method that estimates the object's albedo edit (paper section 3.1)
 /// for [`AlbedoMode::Auto`]. The built-in is [`StatisticsHarmonizer`]; the
@@ -421,24 +421,19 @@ pub fn shadow_geometry(
     size: (usize, usize),
     object: &ObjectAnalysis,
     assume_ground: bool,
-) -> std::result::Result<ShadowGeometry, String> {
-    let caster = Caster::new(&object.mask, object.rect)
-        .ok_or_else(|| "the object mask selects nothing: no shadow".to_owned())?;
+) -> std::result::Result<ShadowGeometry, NoShadow> {
+    let caster = Caster::new(&object.mask, object.rect).ok_or(NoShadow::EmptyMask)?;
     let ground = match Ground::find(scene_normals, size, &caster) {
         Ok(g) => g,
         Err(_) if assume_ground => Ground::assumed(),
-        Err(e) => {
-            return Err(format!(
-                "{e}: no shadow (--shadow on casts one on an assumed floor)"
-            ))
-        }
+        Err(e) => return Err(e.into()),
     };
     Ok(ShadowGeometry { caster, ground })
 }
 
 /// The object's shadow in a composite of `size` pixels under `light` (the
 /// composite's shading units) with `colors`, as `opts.shadow` sets it. The
-/// second value is a note for the user when no ground was found.
+/// second value says why none was cast although the shadow is on.
 #[must_use]
 pub fn cast_shadow(
     scene: &SceneAnalysis,
@@ -447,7 +442,7 @@ pub fn cast_shadow(
     light: &Light,
     colors: LightColors,
     opts: &Options,
-) -> (Option<ShadowLayer>, Option<String>) {
+) -> (Option<ShadowLayer>, Option<NoShadow>) {
     if !opts.shadow.enabled {
         return (None, None);
     }
@@ -554,7 +549,8 @@ pub fn light_from_shadow_tip(
     size: (usize, usize),
     tip: glam::Vec2,
 ) -> Result<Light> {
-    let g = shadow_geometry(&scene.normals, size, object, true).map_err(Error::Invalid)?;
+    let g = shadow_geometry(&scene.normals, size, object, true)
+        .map_err(|e| Error::Invalid(e.to_string()))?;
     let h = g.caster.height();
     let d = crate::shadow::light_from_shadow(g.ground.normal, tip * h, h).ok_or_else(|| {
         Error::Invalid(format!(
@@ -582,6 +578,8 @@ pub struct Harmonization {
     pub light_origin: LightOrigin,
     /// The object's shadow on the background, when one was cast.
     pub shadow: Option<ShadowLayer>,
+    /// Why the shadow was on but none was cast.
+    pub shadow_skipped: Option<NoShadow>,
 }
 
 /// The whole pipeline: light from `background`, object from `composite` and
@@ -604,9 +602,8 @@ pub fn harmonize(
     }
     let light_origin = light_override.origin();
     let relit = relight(stages, &object, &light, light_origin, albedo)?;
-    let (shadow, note) = cast_shadow(&scene, &object, size, &light, LightColors::default(), opts);
-    let mut scene = scene;
-    scene.warnings.extend(note);
+    let (shadow, shadow_skipped) =
+        cast_shadow(&scene, &object, size, &light, LightColors::default(), opts);
     let composite = render_full(
         composite,
         mask,
@@ -623,6 +620,7 @@ pub fn harmonize(
         light,
         light_origin,
         shadow,
+        shadow_skipped,
     })
 }
 
@@ -945,7 +943,7 @@ mod tests {
         let (Raster::Rgb8(out), Raster::Rgb8(input)) = (&h.composite, &raster) else {
             panic!("8-bit in, 8-bit out");
         };
-        let matte = shadow.full_matte(w, h_of(&raster));
+        let matte = shadow.full_matte(w, raster.height());
         let mut darker = 0usize;
         for (x, y, p) in input.enumerate_pixels() {
             let (xu, yu) = (x as usize, y as usize);
@@ -983,9 +981,5 @@ mod tests {
                 assert_eq!(p, out_off.get_pixel(x, y));
             }
         }
-    }
-
-    fn h_of(r: &Raster) -> usize {
-        r.height()
     }
 }

@@ -125,6 +125,15 @@ pub enum GroundSource {
 #[error("no floor under the object (the scene's normals there do not face up)")]
 pub struct NoGround;
 
+/// Why an object casts no shadow (each front end says what the user can do).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum NoShadow {
+    #[error("the object mask selects nothing")]
+    EmptyMask,
+    #[error(transparent)]
+    NoGround(#[from] NoGround),
+}
+
 /// The receiving geometry: floor normal, where the floor ends per column, and
 /// the scene's normals for each receiver's own light term. Coordinates are
 /// the composite's pixels.
@@ -607,44 +616,13 @@ impl ShadowLayer {
     }
 
     /// The darkening at composite pixel `(x, y)` (bilinear on the grid);
-    /// `None` where the shadow does not reach (every neighbouring cell is 0).
+    /// `None` where the shadow does not reach.
     #[inline]
     #[must_use]
     pub fn darkening_at(&self, x: usize, y: usize) -> Option<[f32; 3]> {
-        let (r, e) = (self.rect, self.extent);
-        if x < e.x || y < e.y || x >= e.x + e.width || y >= e.y + e.height {
-            return None;
-        }
-        let (w, h) = (self.matte.width, self.matte.height);
-        if (w, h) == (r.width, r.height) {
-            let i = (y - r.y) * w + (x - r.x);
-            return (self.matte.data[i] >= MATTE_EPS).then(|| self.darkening.data[i]);
-        }
-        let (sx, sy) = self.grid_scale();
-        let gx = ((x - r.x) as f32 + 0.5) * sx - 0.5;
-        let gy = ((y - r.y) as f32 + 0.5) * sy - 0.5;
-        let (x0, y0) = (gx.floor(), gy.floor());
-        let (fx, fy) = (gx - x0, gy - y0);
-        let mut out = [0.0f32; 3];
-        let mut matte = 0.0f32;
-        for (dx, dy, wgt) in [
-            (0.0, 0.0, (1.0 - fx) * (1.0 - fy)),
-            (1.0, 0.0, fx * (1.0 - fy)),
-            (0.0, 1.0, (1.0 - fx) * fy),
-            (1.0, 1.0, fx * fy),
-        ] {
-            let i = ((x0 + dx).clamp(0.0, (w - 1) as f32)) as usize;
-            let j = ((y0 + dy).clamp(0.0, (h - 1) as f32)) as usize;
-            let k = j * w + i;
-            if self.matte.data[k] > 0.0 && wgt > 0.0 {
-                matte += wgt * self.matte.data[k];
-                let d = self.darkening.data[k];
-                for c in 0..3 {
-                    out[c] += wgt * d[c];
-                }
-            }
-        }
-        (matte >= MATTE_EPS).then_some(out)
+        let mut out = None;
+        self.for_each_in_row(y, x, x + 1, |_, d| out = Some(d));
+        out
     }
 
     /// Calls `f(x, darkening)` for each composite pixel of row `y` in
@@ -756,16 +734,7 @@ impl ShadowLayer {
     /// The matte over a whole `width` x `height` composite (0 outside the region).
     #[must_use]
     pub fn full_matte(&self, width: usize, height: usize) -> Plane {
-        let mut out = Plane::filled(width, height, 0.0);
-        out.data
-            .par_chunks_mut(width.max(1))
-            .enumerate()
-            .for_each(|(y, row)| {
-                for (x, v) in row.iter_mut().enumerate() {
-                    *v = self.matte_at(x, y);
-                }
-            });
-        out
+        self.matte_over((width, height), (width, height))
     }
 }
 
@@ -960,6 +929,21 @@ pub fn cast(
 mod tests {
     use super::*;
 
+    /// A `size` mask that is 1 over `xs` x `ys`.
+    fn rect_mask(
+        size: (usize, usize),
+        xs: std::ops::Range<usize>,
+        ys: std::ops::Range<usize>,
+    ) -> Plane {
+        let mut mask = Plane::filled(size.0, size.1, 0.0);
+        for y in ys {
+            for x in xs.clone() {
+                mask.set(x, y, 1.0);
+            }
+        }
+        mask
+    }
+
     /// A 40x60 box standing with its base on row 150 of a 300x200 image.
     fn box_caster() -> Caster {
         let rect = Rect {
@@ -968,12 +952,7 @@ mod tests {
             width: 100,
             height: 120,
         };
-        let mut mask = Plane::filled(100, 120, 0.0);
-        for y in 30..90 {
-            for x in 30..70 {
-                mask.set(x, y, 1.0);
-            }
-        }
+        let mask = rect_mask((100, 120), 30..70, 30..90);
         Caster::new(&mask, rect).unwrap()
     }
 
@@ -1187,12 +1166,7 @@ mod tests {
             width: 60,
             height: 80,
         };
-        let mut mask = Plane::filled(60, 80, 0.0);
-        for y in 20..80 {
-            for x in 0..30 {
-                mask.set(x, y, 1.0);
-            }
-        }
+        let mask = rect_mask((60, 80), 0..30, 20..80);
         let c = Caster::new(&mask, rect).unwrap();
         assert_eq!(c.contact, 80.0);
         for dir in [

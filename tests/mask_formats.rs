@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::{assert_dir_holds, in_blob, relight, stderr, write_scene, H, W};
+use common::{assert_dir_holds, harmonize_with, in_blob, stderr, write_scene, H, W};
 use image::{DynamicImage, ImageBuffer, Luma, LumaA, Rgb, Rgba};
 
 fn masks() -> Vec<(&'static str, DynamicImage)> {
@@ -85,19 +85,13 @@ fn every_mask_format_is_accepted() {
         let out_png = out.join("result.png");
         // Shadow off: this test is about masks, and the old invariant
         // (everything away from the mask untouched) then holds exactly.
-        let run = relight([
-            "harmonize".as_ref(),
-            "--bg".as_ref(),
-            scene.bg.as_os_str(),
-            "--composite".as_ref(),
-            scene.composite.as_os_str(),
-            "--mask".as_ref(),
-            mask_path.as_os_str(),
-            "--out".as_ref(),
-            out_png.as_os_str(),
-            "--shadow".as_ref(),
-            "off".as_ref(),
-        ]);
+        let run = harmonize_with(
+            &scene.bg,
+            &scene.composite,
+            &mask_path,
+            &out_png,
+            &["--shadow", "off"],
+        );
         let err = stderr(&run);
         assert!(!err.contains("panicked"), "{name}: {err}");
         assert_eq!(run.status.code(), Some(0), "{name}: {err}");

@@ -29,24 +29,8 @@ import numpy as np
 from PIL import Image
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-
-
-def binary():
-    for p in (os.environ.get("RELIGHT_BIN"), os.path.join(ROOT, "target/release/relight"),
-              os.path.join(ROOT, "target/debug/relight")):
-        if p and os.path.exists(p):
-            return p
-    sys.exit("no relight binary: build it or set RELIGHT_BIN")
-
-
-def srgb_to_linear(v):
-    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
-
-
-def linear_to_srgb(v):
-    v = np.clip(v, 0, 1)
-    return np.where(v <= 0.0031308, v * 12.92, 1.055 * v ** (1 / 2.4) - 0.055)
+sys.path.insert(0, HERE)
+from prepare import linear_to_srgb, relight_bin, srgb_to_linear  # noqa: E402
 
 
 def load(path):
@@ -92,7 +76,7 @@ def main():
     ap.add_argument("--json")
     ap.add_argument("--strips", help="write <id>.png strips (shadow off | on | truth) into this folder")
     a = ap.parse_args()
-    bin_ = binary()
+    bin_ = relight_bin()
     rows = []
     for sid in scene_ids(a.split):
         d = os.path.join(a.data, f"s{sid:05d}")

@@ -307,6 +307,13 @@ fn finish(
     for w in &h.scene.warnings {
         eprintln!("relight: warning: {w}");
     }
+    match &h.shadow_skipped {
+        Some(e @ relight::shadow::NoShadow::NoGround(_)) => eprintln!(
+            "relight: warning: {e}: no shadow (--shadow on casts one on an assumed floor)"
+        ),
+        Some(e) => eprintln!("relight: warning: {e}: no shadow"),
+        None => {}
+    }
     save_raster(&h.composite, out, opts.transfer)?;
     if let Some(l) = light_json {
         save_json(&h.light.to_json(), l)?;

@@ -1904,7 +1904,7 @@ impl EditorApp {
                         "no floor in the scene's normals: an assumed floor".to_owned()
                     }
                 },
-                Err(e) => e.replace(" (--shadow on casts one on an assumed floor)", ""),
+                Err(e) => format!("{e}: no shadow"),
             }),
         };
         let mut edit = self.edit;

@@ -114,7 +114,7 @@ pub struct Placed {
     /// Display brightness of the crop's shading.
     pub shading_gain: f32,
     /// Where the object's shadow falls from, in display pixels, or why it casts none.
-    pub shadow: std::result::Result<Arc<ShadowGeometry>, String>,
+    pub shadow: std::result::Result<Arc<ShadowGeometry>, crate::shadow::NoShadow>,
     /// Display images of every layer at display size; the live preview then
     /// rewrites the crop of the changing ones.
     pub images: HashMap<Layer, ColorImage>,
@@ -515,7 +515,7 @@ pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
         shadow: req.edit.shadow,
         ..req.opts
     };
-    let (shadow, _) = cast_shadow(
+    let (shadow, shadow_skipped) = cast_shadow(
         &req.scene.analysis,
         &object,
         size,
@@ -539,6 +539,7 @@ pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
                 light: light.light(),
                 light_origin: req.light_origin,
                 shadow,
+                shadow_skipped,
             };
             h.write_layers(dir, &req.stages)?;
             write_composite(

@@ -155,7 +155,18 @@ where
 
 /// Runs `relight harmonize --bg --composite --mask --out` with these paths.
 pub fn harmonize(bg: &Path, composite: &Path, mask: &Path, out: &Path) -> Output {
-    relight([
+    harmonize_with(bg, composite, mask, out, &[])
+}
+
+/// [`harmonize`] with `extra` flags after the paths.
+pub fn harmonize_with(
+    bg: &Path,
+    composite: &Path,
+    mask: &Path,
+    out: &Path,
+    extra: &[&str],
+) -> Output {
+    let mut args: Vec<&std::ffi::OsStr> = vec![
         "harmonize".as_ref(),
         "--bg".as_ref(),
         bg.as_os_str(),
@@ -165,7 +176,9 @@ pub fn harmonize(bg: &Path, composite: &Path, mask: &Path, out: &Path) -> Output
         mask.as_os_str(),
         "--out".as_ref(),
         out.as_os_str(),
-    ])
+    ];
+    args.extend(extra.iter().map(std::ffi::OsStr::new));
+    relight(args)
 }
 
 /// Stderr of `out`, as text.
