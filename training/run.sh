@@ -5,6 +5,9 @@
 #   training/run.sh STEP ...   only these steps (setup render prepare train export eval)
 #   training/run.sh setup render-held-out shadow-eval
 #                              the shadow check (training/shadow_eval.py) on the held-out scenes
+#   training/run.sh setup render-layers render-layers-held-out train-layers export-layers \
+#       render-held-out eval-layers photos-layers
+#                              the learned normals (assets/models/normals.onnx, NORMALS_MODEL_CARD.md)
 #
 # Environment: SCENES (default 400: scene ids 0..SCENES-1), SPP (64), MINUTES (training
 # minutes for this call, default 50), RELIGHT_BIN (default target/release/relight, then
@@ -41,6 +44,20 @@ export_() { nice -n 19 "$PY" training/export.py --json training/export_results.j
 eval_()   { nice -n 19 "$PY" training/eval.py --json training/eval_results.json; }
 # Held-out scenes only (ids 9, 19, ... 299), for the shadow check.
 render_held_out() { nice -n 19 "$PY" training/render/render.py --start 9 --count 30 --stride 10 --spp "$SPP"; }
+# The learned normals (layers_*.py): LAYER_SCENES scenes from id 10000, 60 held-out from 90000.
+LAYER_SCENES=${LAYER_SCENES:-600}
+render_layers() { nice -n 19 "$PY" training/render/layers.py --start 10000 --count "$LAYER_SCENES" --size 320x240; }
+render_layers_held_out() {
+  nice -n 19 "$PY" training/render/layers.py --out training/data/layers_held --start 90000 --count 60 --size 320x240
+}
+train_layers()  { nice -n 19 "$PY" training/layers_train.py --minutes "$MINUTES"; }
+export_layers() { nice -n 19 "$PY" training/layers_export.py --json training/layers_export_results.json; }
+eval_layers() {
+  for split in select test; do
+    nice -n 19 "$PY" training/layers_eval.py --split $split --json training/layers_eval_$split.json
+  done
+}
+photos_layers() { nice -n 19 "$PY" training/layers_photos.py --json training/layers_photos.json; }
 shadow_eval() {
   for split in select test; do
     nice -n 19 "$PY" training/shadow_eval.py --split $split --json training/shadow_eval_$split.json
@@ -55,6 +72,9 @@ for s in "${steps[@]}"; do
     setup) setup ;; render) render ;; prepare) prepare ;; train) train ;;
     export) export_ ;; eval) eval_ ;;
     render-held-out) render_held_out ;; shadow-eval) shadow_eval ;;
+    render-layers) render_layers ;; render-layers-held-out) render_layers_held_out ;;
+    train-layers) train_layers ;; export-layers) export_layers ;; eval-layers) eval_layers ;;
+    photos-layers) photos_layers ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
 done

@@ -1,0 +1,309 @@
+#!/usr/bin/env python3
+"""Held-out evaluation of the learned normals against the classical estimator, through the app.
+
+Every figure comes from `relight harmonize --layers` (the pipeline a user
+runs), once with `--model normals=classical` and once with the built-in
+(learned) normals; nothing here was used for training or for any choice
+made on the "test" split.
+
+Scene sets:
+  render  the re-shader's held-out renders (training/data/render, ids 9, 19,
+          ... 299; "select" id % 20 == 9, "test" id % 20 == 19), with their
+          object-less background and true lights: normals, light direction,
+          and end-to-end composites.
+  layers  held-out renders of the layers generator (training/data/layers_held,
+          ids 90000+; "select" even ids, "test" odd), strongly coloured lights:
+          normals only (no object-less background is rendered for them).
+
+Per scene and estimator:
+  object normals   median angle (degrees) inside the object (mask > 0.99, geometry seen),
+                   from normals.png (the object crop at working size) against the truth;
+  scene normals    median angle over the background layers (bg_normals.png) outside a
+                   dilated object mask;
+  light            angle between the fitted light direction (light.json) and the true one;
+  composite PSNR   the "x" composite (the object's pixels from comp_b, lit by B, on comp_a)
+                   harmonized (shadow off), PSNR inside the object against comp_a, with the
+                   estimated light ("est") and with the true light A typed in ("true": in the
+                   decomposition's units, k = mean app shading / mean true shading outside the
+                   object in its crop, as prepare.py makes the re-shader's targets), with the
+                   shipped re-shader and without it ("_lamb": Lambertian shading only).
+
+Usage: layers_eval.py [--split select|test|all] [--set render|layers|both] [--json F] [--strips DIR]
+Needs a relight binary ($RELIGHT_BIN, else target/release/relight, else target/debug/relight).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+from PIL import Image
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from prepare import crop_resample, linear_to_srgb, read_exr, relight_bin, scale_k, srgb_to_linear  # noqa: E402
+
+BOXY = {"box", "boxes", "shelf", "table", "chair"}
+
+
+def load_rgb(path):
+    return np.asarray(Image.open(path).convert("RGB"), dtype=np.float64) / 255.0
+
+
+def load_normals(path):
+    n = load_rgb(path) * 2 - 1
+    return n / (np.linalg.norm(n, axis=-1, keepdims=True) + 1e-9)
+
+
+def resize_normals(n, w, h):
+    """Box-filtered resize of a normal map (then renormalised)."""
+    chans = [np.asarray(Image.fromarray(n[..., c].astype(np.float32), mode="F").resize((w, h), Image.BILINEAR))
+             for c in range(3)]
+    m = np.stack(chans, -1)
+    return m / (np.linalg.norm(m, axis=-1, keepdims=True) + 1e-9)
+
+
+def resize_plane(p, w, h):
+    return np.asarray(Image.fromarray(p.astype(np.float32), mode="F").resize((w, h), Image.BILINEAR))
+
+
+def angles(a, b):
+    return np.degrees(np.arccos(np.clip((a * b).sum(-1), -1, 1)))
+
+
+def dilate(m, r):
+    out = m.copy()
+    for _ in range(r):
+        p = np.pad(out, 1)
+        out = np.maximum.reduce([p[1:-1, 1:-1], p[:-2, 1:-1], p[2:, 1:-1], p[1:-1, :-2], p[1:-1, 2:]])
+    return out
+
+
+def harmonize(bin_, bg, comp, mask, out, layers, normals, light=None, reshade=True):
+    cmd = [bin_, "harmonize", "--bg", bg, "--composite", comp, "--mask", mask, "--out", out,
+           "--shadow", "off"]
+    if layers:
+        cmd += ["--layers", layers]
+    if not reshade:
+        cmd += ["--reshade", "none"]
+    if normals == "classical":
+        cmd += ["--model", "normals=classical"]
+    if light is not None:
+        cmd += ["--light", ",".join(f"{v:.6f}" for v in light["direction_cam"]),
+                "--strength", f"{light['strength']:.6f}", "--ambient", f"{light['ambient']:.6f}"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(r.stderr.strip()[-500:])
+
+
+def normal_errors(layers, N, valid, mask):
+    """(object median, scene median) angles for one run's layers."""
+    info = json.load(open(os.path.join(layers, "layers.json")))
+    c = info["crop"]
+    obj = load_normals(os.path.join(layers, "normals.png"))
+    h, w = obj.shape[:2]
+    sl = (slice(c["y"], c["y"] + c["height"]), slice(c["x"], c["x"] + c["width"]))
+    tn = resize_normals(N[sl], w, h)
+    tv = resize_plane(valid[sl].astype(np.float32), w, h) > 0.999
+    tm = resize_plane(mask[sl], w, h) > 0.99
+    sel = tv & tm
+    e_obj = float(np.median(angles(obj, tn)[sel])) if sel.sum() > 10 else float("nan")
+    bgn = load_normals(os.path.join(layers, "bg_normals.png"))
+    bh, bw = bgn.shape[:2]
+    H, W = valid.shape
+    away = dilate((mask > 0).astype(np.float64), max(2, W // 64)) == 0
+    sel = (resize_plane((valid & away).astype(np.float32), bw, bh) > 0.999)
+    e_scene = float(np.median(angles(bgn, resize_normals(N, bw, bh))[sel])) if sel.sum() > 10 else float("nan")
+    est = np.array(info["light"]["direction"], dtype=np.float64)
+    return e_obj, e_scene, est, obj
+
+
+def psnr(a, b, sel):
+    mse = float(((a - b) ** 2)[sel].mean())
+    return 10 * np.log10(1.0 / max(mse, 1e-10))
+
+
+def eval_render_scene(bin_, d, tmp, strips):
+    meta = json.load(open(os.path.join(d, "meta.json")))
+    z = np.load(os.path.join(d, "truth.npz"))
+    N = z["N"].astype(np.float64)
+    valid = z["cover"] > 0.999
+    mask = np.asarray(Image.open(os.path.join(d, "mask.png")).convert("L"), dtype=np.float64) / 255
+    comp_a, comp_b = load_rgb(os.path.join(d, "comp_a.png")), load_rgb(os.path.join(d, "comp_b.png"))
+    a_ = mask[..., None]
+    x = linear_to_srgb(a_ * srgb_to_linear(comp_b) + (1 - a_) * srgb_to_linear(comp_a))
+    xp = os.path.join(tmp, "x.png")
+    Image.fromarray((x * 255 + 0.5).astype(np.uint8)).save(xp)
+    inside = mask > 0.99
+    truth_dir = np.array(meta["light_a"]["direction_cam"])
+    truth_dir /= np.linalg.norm(truth_dir)
+    row = {"id": meta["id"], "kind": meta["kind"], "set": "render"}
+    pics = [comp_a]
+    for est in ("classical", "learned"):
+        lay = os.path.join(tmp, f"lay_{est}")
+        out = os.path.join(tmp, f"out_{est}.png")
+        harmonize(bin_, os.path.join(d, "bg.png"), os.path.join(d, "comp_a.png"), os.path.join(d, "mask.png"),
+                  out, lay, est, reshade=False)
+        e_obj, e_scene, l_est, _ = normal_errors(lay, N, valid, mask)
+        row[f"obj_{est}"], row[f"scene_{est}"] = e_obj, e_scene
+        row[f"light_{est}"] = float(np.degrees(np.arccos(np.clip(
+            l_est @ truth_dir / (np.linalg.norm(l_est) + 1e-9), -1, 1))))
+        row[f"light_dir_{est}"] = (l_est / (np.linalg.norm(l_est) + 1e-9)).tolist()
+        # The true light A in the decomposition's units (prepare.py's k: the
+        # app's shading over the true one, outside the object in its crop).
+        xl = os.path.join(tmp, f"xl_{est}")
+        harmonize(bin_, os.path.join(d, "bg.png"), xp, os.path.join(d, "mask.png"), os.path.join(tmp, "xl.png"),
+                  xl, est)
+        info = json.load(open(os.path.join(xl, "layers.json")))
+        crop, size = info["crop"], info["working_size"]
+        s_est = read_exr(os.path.join(xl, "shading.exr"))
+        s_est = s_est[..., 0] if s_est.ndim == 3 else s_est
+        s_true = mask * z["S_b"] + (1 - mask) * z["S_a"]
+        v_true = z["valid_a"] & z["valid_b"]
+        k = scale_k(s_est, crop_resample(s_true, crop, size),
+                    crop_resample(v_true.astype(np.float32), crop, size) > 0.999, crop_resample(mask, crop, size))
+        la = meta["light_a"]
+        true_light = None if k is None else {"direction_cam": la["direction_cam"], "strength": k * la["strength"],
+                                             "ambient": k * la["ambient"]}
+        for mode, light, resh in (("est", None, True), ("true", true_light, True),
+                                  ("est_lamb", None, False), ("true_lamb", true_light, False)):
+            if mode.startswith("true") and light is None:
+                row[f"psnr_{mode}_{est}"] = float("nan")
+                continue
+            o = os.path.join(tmp, f"x_{est}_{mode}.png")
+            harmonize(bin_, os.path.join(d, "bg.png"), xp, os.path.join(d, "mask.png"), o, None, est, light,
+                      reshade=resh)
+            img = load_rgb(o)
+            row[f"psnr_{mode}_{est}"] = psnr(img, comp_a, inside)
+            if mode == "est":
+                pics.append(img)
+    row["psnr_input"] = psnr(x, comp_a, inside)
+    if strips:
+        Image.fromarray((np.clip(np.concatenate([x] + pics, 1), 0, 1) * 255 + 0.5).astype(np.uint8)).save(
+            os.path.join(strips, f"s{meta['id']:05d}.png"))
+    return row
+
+
+def eval_layers_scene(bin_, d, tmp, strips):
+    meta = json.load(open(os.path.join(d, "meta.json")))
+    z = np.load(os.path.join(d, "truth.npz"))
+    N = z["N"].astype(np.float64)
+    valid = z["valid"]
+    mask = z["mask"].astype(np.float64) / 255
+    lin = z["img_a"].astype(np.float64)
+    e = 0.8 / max(np.percentile(lin @ [0.2126, 0.7152, 0.0722], 97), 1e-4)
+    comp = linear_to_srgb(np.clip(lin * e, 0, 1))
+    cp, mp = os.path.join(tmp, "comp.png"), os.path.join(tmp, "mask.png")
+    Image.fromarray((comp * 255 + 0.5).astype(np.uint8)).save(cp)
+    Image.fromarray((mask * 255 + 0.5).astype(np.uint8)).save(mp)
+    row = {"id": meta["id"], "kind": meta["kind"], "set": "layers"}
+    pics = []
+    for est in ("classical", "learned"):
+        lay = os.path.join(tmp, f"lay_{est}")
+        harmonize(bin_, cp, cp, mp, os.path.join(tmp, "o.png"), lay, est, reshade=False)
+        e_obj, e_scene, _, obj = normal_errors(lay, N, valid, mask)
+        row[f"obj_{est}"], row[f"scene_{est}"] = e_obj, e_scene
+        pics.append((obj + 1) / 2)
+    if strips:
+        info = json.load(open(os.path.join(tmp, "lay_learned", "layers.json")))
+        c = info["crop"]
+        h, w = pics[0].shape[:2]
+        crop = comp[c["y"]:c["y"] + c["height"], c["x"]:c["x"] + c["width"]]
+        crop = np.asarray(Image.fromarray((crop * 255).astype(np.uint8)).resize((w, h))) / 255
+        tn = (resize_normals(N[c["y"]:c["y"] + c["height"], c["x"]:c["x"] + c["width"]], w, h) + 1) / 2
+        Image.fromarray((np.clip(np.concatenate([crop] + pics + [tn], 1), 0, 1) * 255 + 0.5).astype(np.uint8)).save(
+            os.path.join(strips, f"l{meta['id']:05d}.png"))
+    return row
+
+
+def split_of(set_, sid):
+    if set_ == "render":
+        return "select" if sid % 20 == 9 else "test"
+    return "select" if sid % 2 == 0 else "test"
+
+
+def summarize(rows):
+    out = {}
+    med = lambda k, rs: float(np.nanmedian([r[k] for r in rs])) if rs and k in rs[0] else None
+    mean = lambda k, rs: float(np.nanmean([r[k] for r in rs])) if rs and k in rs[0] else None
+    groups = {"all": rows, "boxy": [r for r in rows if r["kind"] in BOXY],
+              "round": [r for r in rows if r["kind"] not in BOXY]}
+    for g, rs in groups.items():
+        if not rs:
+            continue
+        s = {"scenes": len(rs)}
+        for est in ("classical", "learned"):
+            s[f"obj_median_{est}"] = med(f"obj_{est}", rs)
+            s[f"scene_median_{est}"] = med(f"scene_{est}", rs)
+        rr = [r for r in rs if r["set"] == "render"]
+        if rr:
+            for est in ("classical", "learned"):
+                s[f"light_median_{est}"] = med(f"light_{est}", rr)
+                for mode in ("est", "true", "est_lamb", "true_lamb"):
+                    s[f"psnr_{mode}_{est}"] = mean(f"psnr_{mode}_{est}", rr)
+            s["psnr_input"] = mean("psnr_input", rr)
+        out[g] = s
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--split", default="select", choices=["select", "test", "all"])
+    ap.add_argument("--set", default="both", choices=["render", "layers", "both"])
+    ap.add_argument("--render-data", default=os.path.join(HERE, "data", "render"))
+    ap.add_argument("--layers-data", default=os.path.join(HERE, "data", "layers_held"))
+    ap.add_argument("--json")
+    ap.add_argument("--strips")
+    ap.add_argument("--limit", type=int, default=None, help="at most this many scenes per set (a quick check)")
+    a = ap.parse_args()
+    bin_ = relight_bin()
+    if a.strips:
+        os.makedirs(a.strips, exist_ok=True)
+    jobs = []
+    if a.set in ("render", "both") and os.path.isdir(a.render_data):
+        jobs += [("render", os.path.join(a.render_data, f)) for f in sorted(os.listdir(a.render_data))
+                 if f.startswith("s") and int(f[1:6]) % 10 == 9]
+    if a.set in ("layers", "both") and os.path.isdir(a.layers_data):
+        jobs += [("layers", os.path.join(a.layers_data, f)) for f in sorted(os.listdir(a.layers_data))
+                 if f.startswith("l") and "." not in f]
+    rows, per_set = [], {}
+    for set_, d in jobs:
+        if not os.path.exists(os.path.join(d, "meta.json")):
+            continue
+        sid = int(os.path.basename(d)[1:6])
+        if a.split != "all" and split_of(set_, sid) != a.split:
+            continue
+        if a.limit is not None and per_set.get(set_, 0) >= a.limit:
+            continue
+        per_set[set_] = per_set.get(set_, 0) + 1
+        with tempfile.TemporaryDirectory() as tmp:
+            try:
+                f = eval_render_scene if set_ == "render" else eval_layers_scene
+                r = f(bin_, d, tmp, a.strips)
+            except RuntimeError as e:
+                print(f"{os.path.basename(d)}: relight failed: {e}", file=sys.stderr)
+                continue
+        rows.append(r)
+        extra = ""
+        if set_ == "render":
+            extra = (f" light {r['light_classical']:5.1f} -> {r['light_learned']:5.1f}"
+                     f"  psnr est {r['psnr_est_classical']:5.2f} -> {r['psnr_est_learned']:5.2f}"
+                     f"  true {r['psnr_true_classical']:5.2f} -> {r['psnr_true_learned']:5.2f}")
+        print(f"{os.path.basename(d)} {r['kind']:8s} object {r['obj_classical']:5.1f} -> {r['obj_learned']:5.1f}"
+              f"  scene {r['scene_classical']:5.1f} -> {r['scene_learned']:5.1f}{extra}", flush=True)
+    if not rows:
+        sys.exit("no scenes evaluated")
+    summary = {"split": a.split, "set": a.set, **summarize(rows)}
+    print(json.dumps(summary, indent=1))
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump({"summary": summary, "scenes": rows}, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

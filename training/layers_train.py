@@ -1,0 +1,233 @@
+#!/usr/bin/env python3
+"""Trains the normals network (layers_model.py) on training/data/layers.
+
+Each step is one batch of whole scenes (mask plane 0, loss on every pixel
+that sees geometry) or one batch of object crops (the mask's bounding box
+plus a random 30-70% margin, as `pipeline::object_rect` crops with 50%; mask
+plane = the object's coverage; loss weighted 4:1 inside the object). Every
+image goes through a random camera pipeline first, so photographs are in
+distribution (../shared/LEARNED-LAYERS.md): exposure, white balance, tone
+curve, sRGB, sensor noise, blur, vignetting, JPEG at q 60-95. Half the
+samples are mirrored left-right (normal x negated), so left and right
+lights and surfaces are equally common.
+
+Loss: 1 - cos(angle) plus 0.25 * |1 - |n|| (keeps the raw output near unit
+length, so the ONNX model is usable before normalisation too).
+
+Optimiser: AdamW (weight decay 1e-4), gradient-norm clip 1, learning rate
+cosine from --lr to 5% of it over this call's --minutes. Checkpoints to
+training/checkpoints_layers/ (last.pt every 3 minutes and at the end,
+resumed on the next call). No held-out scene is read here: the final
+checkpoint is the model (layers_eval.py measures it afterwards).
+
+Usage: layers_train.py [--minutes 50] [--data training/data/layers]
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import io
+import json
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from PIL import Image
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from layers_model import NormalsNet  # noqa: E402
+
+LUM = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+
+
+def load_scenes(root, limit=None):
+    scenes = []
+    for d in sorted(glob.glob(os.path.join(root, "l*")))[:limit]:
+        if not os.path.exists(os.path.join(d, "meta.json")) or ".tmp" in d:
+            continue
+        z = np.load(os.path.join(d, "truth.npz"))
+        kind = json.load(open(os.path.join(d, "meta.json")))["kind"]
+        scenes.append({
+            "img": [z["img_a"], z["img_b"]], "N": z["N"], "valid": z["valid"], "mask": z["mask"], "kind": kind,
+        })
+    return scenes
+
+
+def srgb(x):
+    x = np.clip(x, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def camera(rng, lin):
+    """A random camera pipeline: linear HDR [H,W,3] -> sRGB-like [H,W,3] in [0,1]."""
+    lum = lin @ LUM
+    e = rng.uniform(0.5, 1.0) / max(np.percentile(lum, rng.uniform(90, 99.5)), 1e-4)
+    wb = np.exp(rng.normal(0, 0.12, 3)).astype(np.float32)
+    wb /= wb @ LUM
+    x = lin * e * wb
+    h, w = x.shape[:2]
+    if rng.random() < 0.4:  # vignetting
+        yy, xx = np.mgrid[0:h, 0:w]
+        r2 = ((xx - w / 2) ** 2 + (yy - h / 2) ** 2) / ((w / 2) ** 2 + (h / 2) ** 2)
+        x = x * (1 - rng.uniform(0.1, 0.4) * r2)[..., None]
+    # Tone: a filmic shoulder or a plain clip, then sRGB or a gamma curve.
+    if rng.random() < 0.5:
+        k = rng.uniform(0.5, 2.0)
+        x = x * (1 + x / (k * k)) / (1 + x)  # Reinhard with white point k (maps k to 1)
+    x = srgb(x) if rng.random() < 0.7 else np.power(np.clip(x, 0, 1), 1 / rng.uniform(1.8, 2.6))
+    if rng.random() < 0.3:  # contrast S-curve
+        a = rng.uniform(-0.5, 0.5)
+        x = x + a * x * (1 - x) * (2 * x - 1)
+    if rng.random() < 0.3:  # slight blur
+        t = torch.from_numpy(np.ascontiguousarray(x.transpose(2, 0, 1)))[None].float()
+        s = rng.uniform(0.4, 1.0)
+        k = torch.exp(-(torch.arange(-2, 3).float() ** 2) / (2 * s * s))
+        k = (k / k.sum()).view(1, 1, 1, 5).repeat(3, 1, 1, 1)
+        t = F.conv2d(F.pad(t, (2, 2, 0, 0), mode="replicate"), k, groups=3)
+        t = F.conv2d(F.pad(t, (0, 0, 2, 2), mode="replicate"), k.transpose(2, 3), groups=3)
+        x = t[0].numpy().transpose(1, 2, 0)
+    x = x + rng.normal(0, rng.uniform(0.0, 0.03), x.shape) * (0.3 + np.sqrt(np.clip(x, 0, 1)))
+    x = np.clip(x, 0, 1)
+    if rng.random() < 0.6:
+        buf = io.BytesIO()
+        Image.fromarray((x * 255 + 0.5).astype(np.uint8)).save(buf, "JPEG", quality=int(rng.integers(60, 96)))
+        x = np.asarray(Image.open(buf), dtype=np.float32) / 255
+    return x.astype(np.float32)
+
+
+def resize(a, w, h, mode="bilinear"):
+    t = torch.from_numpy(np.ascontiguousarray(a.transpose(2, 0, 1)))[None].float()
+    t = F.interpolate(t, size=(h, w), mode=mode, **({"align_corners": False} if mode == "bilinear" else {}))
+    return t[0]
+
+
+def sample(rng, sc, obj, size):
+    """One training sample: (input [4,h,w], target normals [3,h,w], weight [1,h,w])."""
+    lin = sc["img"][int(rng.integers(2))].astype(np.float32)
+    N = sc["N"].astype(np.float32)
+    valid = sc["valid"].astype(np.float32)
+    mask = sc["mask"].astype(np.float32) / 255
+    H, W = valid.shape
+    if obj:
+        ys, xs = np.nonzero(mask > 0.5)
+        if len(xs) < 16:
+            return None
+        x0, x1, y0, y1 = xs.min(), xs.max() + 1, ys.min(), ys.max() + 1
+        side = max(x1 - x0, y1 - y0)
+        m = side * rng.uniform(0.3, 0.7)
+        cx = (x0 + x1) / 2 + rng.uniform(-0.1, 0.1) * side
+        cy = (y0 + y1) / 2 + rng.uniform(-0.1, 0.1) * side
+        half = side / 2 + m
+        a0, a1 = int(max(0, cx - half)), int(min(W, cx + half))
+        b0, b1 = int(max(0, cy - half)), int(min(H, cy + half))
+    else:
+        f = rng.uniform(0.6, 1.0)
+        cw, ch = int(W * f), int(H * f)
+        a0, b0 = int(rng.integers(0, W - cw + 1)), int(rng.integers(0, H - ch + 1))
+        a1, b1 = a0 + cw, b0 + ch
+    sl = (slice(b0, b1), slice(a0, a1))
+    img = camera(rng, lin[sl])
+    n, v, mk = N[sl], valid[sl], mask[sl]
+    w, h = size
+    x = torch.cat([resize(img, w, h), resize(mk[..., None], w, h) if obj else torch.zeros(1, h, w)], 0)
+    t = resize(n, w, h)
+    t = t / (t.norm(dim=0, keepdim=True) + 1e-6)
+    wt = (resize(v[..., None], w, h) > 0.999).float()
+    if obj:
+        wt = wt * (1 + 3 * resize(mk[..., None], w, h))
+    if rng.random() < 0.5:
+        x, t, wt = x.flip(-1), t.flip(-1), wt.flip(-1)
+        t = t * torch.tensor([-1.0, 1.0, 1.0]).view(3, 1, 1)
+    return x, t, wt
+
+
+def batch(rng, scenes, obj, n, size):
+    out = []
+    while len(out) < n:
+        s = sample(rng, scenes[int(rng.integers(len(scenes)))], obj, size)
+        if s is not None:
+            out.append(s)
+    return [torch.stack(c) for c in zip(*out)]
+
+
+def loss_fn(pred, target, wt):
+    length = pred.norm(dim=1, keepdim=True)
+    cos = (pred * target).sum(1, keepdim=True) / (length + 1e-6)
+    l = (1 - cos) + 0.25 * (1 - length).abs()
+    return (l * wt).sum() / wt.sum().clamp(min=1.0)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", default=os.path.join(HERE, "data", "layers"))
+    ap.add_argument("--ckpt", default=os.path.join(HERE, "checkpoints_layers"))
+    ap.add_argument("--minutes", type=float, default=50)
+    ap.add_argument("--lr", type=float, default=1.5e-3)
+    ap.add_argument("--limit", type=int, default=None)
+    ap.add_argument("--threads", type=int, default=2)
+    a = ap.parse_args()
+    torch.set_num_threads(a.threads)
+    os.makedirs(a.ckpt, exist_ok=True)
+    t_load = time.time()
+    scenes = load_scenes(a.data, a.limit)
+    print(f"{len(scenes)} scenes loaded in {time.time() - t_load:.0f}s", flush=True)
+    net = NormalsNet()
+    opt = torch.optim.AdamW(net.parameters(), lr=a.lr, weight_decay=1e-4)
+    step, log = 0, []
+    last = os.path.join(a.ckpt, "last.pt")
+    if os.path.exists(last):
+        st = torch.load(last, map_location="cpu", weights_only=False)
+        net.load_state_dict(st["model"])
+        opt.load_state_dict(st["opt"])
+        step, log = st["step"], st.get("log", [])
+        print(f"resumed at step {step}", flush=True)
+    rng = np.random.default_rng([7, step])
+    t0, saved, run, first = time.time(), time.time(), [], step
+
+    def save():
+        torch.save({"model": net.state_dict(), "opt": opt.state_dict(), "step": step, "log": log,
+                    "arch": {}, "scenes": len(scenes)}, last + ".tmp")
+        os.replace(last + ".tmp", last)
+
+    while time.time() - t0 < a.minutes * 60:
+        # Cosine from --lr to 5% of it over this call's minutes (like train.py),
+        # after a 100-step warm-up (also after a resume).
+        frac = (time.time() - t0) / (a.minutes * 60)
+        lr = a.lr * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * min(frac, 1.0))))
+        lr *= min(1.0, (step - first + 1) / 100)
+        for g in opt.param_groups:
+            g["lr"] = lr
+        obj = step % 2 == 1
+        # Sizes vary per batch, so the net sees objects and scenes at the
+        # scales the app feeds (builtin working size 256: objects ~100-170 px).
+        if obj:
+            side = int(rng.choice([128, 160, 192, 224]))
+            x, t, wt = batch(rng, scenes, obj, max(6, int(12 * (160 / side) ** 2)), (side, side))
+        else:
+            size = [(256, 192), (320, 224), (224, 160)][int(rng.integers(3))]
+            x, t, wt = batch(rng, scenes, obj, max(4, int(8 * 256 * 192 / (size[0] * size[1]))), size)
+        loss = loss_fn(net(x), t, wt)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+        opt.step()
+        run.append(loss.item())
+        step += 1
+        if step % 50 == 0:
+            log.append({"step": step, "loss": float(np.mean(run)), "t": time.time() - t0})
+            print(f"step {step} loss {np.mean(run):.4f} lr {lr:.2e} {time.time() - t0:.0f}s", flush=True)
+            run = []
+        if time.time() - saved > 180:
+            save()
+            saved = time.time()
+    save()
+    print(f"stopped at step {step}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
