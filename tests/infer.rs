@@ -192,6 +192,47 @@ fn normals_in_opencv_axes_are_converted() {
     assert_eq!(obj, out);
 }
 
+/// The shipped normals network: loads on tract, fits the four-channel
+/// contract, gives unit normals at the input's size, and reads the mask.
+#[test]
+fn the_shipped_normals_model_fits_its_contract_and_reads_the_mask() {
+    use relight::infer::builtin;
+    tract();
+    let bytes = builtin::NORMALS_ONNX.expect("a normals model ships");
+    let model = Model::from_bytes(bytes, Path::new(builtin::NORMALS_NAME)).unwrap();
+    assert_eq!(
+        relight::infer::slots::input_channels(Slot::Normals, &model),
+        4
+    );
+    let cfg = SlotConfig {
+        size: Some(builtin::NORMALS_SIZE),
+        ..SlotConfig::default()
+    };
+    let runner = Runner::new(Slot::Normals, Arc::new(model), &cfg).unwrap();
+    let n = OnnxNormals::new(runner, &cfg);
+    // A grey disc on a darker ground, 70x50 (not multiples of 32).
+    let (w, h) = (70, 50);
+    let mut img = Rgb::filled(w, h, [0.1, 0.1, 0.12]);
+    let mut mask = Plane::filled(w, h, 0.0);
+    for y in 0..h {
+        for x in 0..w {
+            let (dx, dy) = (x as f32 - 35.0, y as f32 - 25.0);
+            if dx * dx + dy * dy < 18.0 * 18.0 {
+                img.set(x, y, [0.5, 0.45, 0.4]);
+                mask.set(x, y, 1.0);
+            }
+        }
+    }
+    let shading = Plane::filled(w, h, 1.0);
+    let scene = n.scene_normals(&img, &shading).unwrap();
+    let object = n.object_normals(&img, &shading, &mask).unwrap();
+    for out in [&scene, &object] {
+        assert_eq!((out.width, out.height), (w, h));
+        assert!(out.data.iter().all(|v| (v.length() - 1.0).abs() < 1e-3));
+    }
+    assert_ne!(scene, object, "the mask channel changed nothing");
+}
+
 #[test]
 fn depth_is_normalised_disparity() {
     let cfg = SlotConfig {
@@ -359,10 +400,12 @@ fn build_stages_uses_models_and_falls_back_on_bad_ones() {
         .reshader
         .name()
         .contains("reshade_identity.onnx"));
-    assert_eq!(
-        setup.stages.normals.name(),
-        relight::pipeline::Stages::default().normals.name()
-    );
+    // The bad normals file leaves the slot's default: the shipped network.
+    assert!(setup
+        .stages
+        .normals
+        .name()
+        .contains(relight::infer::builtin::NORMALS_NAME));
     let w = setup.warnings.snapshot();
     assert_eq!(w.len(), 2, "{w:?}");
     assert!(w
@@ -377,8 +420,19 @@ fn build_stages_uses_models_and_falls_back_on_bad_ones() {
     // Defaults: no warnings; no model but the shipped re-shader (when it is the default).
     let plain = build_stages(&Config::default(), None);
     assert!(plain.warnings.snapshot().is_empty());
+    assert!(plain.slots[1].model.is_some() && plain.slots[1].error.is_none());
+    // `classical` runs the classical estimator, without a model.
+    let mut classical = Config::default();
+    classical.set_model(Slot::Normals, PathBuf::from("classical"));
+    let c = build_stages(&classical, None);
+    assert_eq!(
+        c.stages.normals.name(),
+        relight::pipeline::Stages::default().normals.name()
+    );
+    assert!(c.slots[1].model_source.is_none());
     for s in &plain.slots {
-        let shipped = s.slot == Slot::Reshade && relight::infer::builtin::RESHADE_BY_DEFAULT;
+        let shipped = (s.slot == Slot::Reshade && relight::infer::builtin::RESHADE_BY_DEFAULT)
+            || (s.slot == Slot::Normals && relight::infer::builtin::NORMALS_ONNX.is_some());
         assert_eq!(s.model_source.is_some(), shipped, "{:?}", s.slot);
     }
 }

@@ -222,9 +222,16 @@ fn models_lists_slots_contracts_and_benchmarks() {
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
     assert!(out.contains("backend: tract"), "{out}");
-    for slot in ["intrinsic", "normals", "depth", "albedo"] {
+    for slot in ["intrinsic", "depth", "albedo"] {
         assert!(out.contains(&format!("{slot}: built-in")), "{slot}: {out}");
     }
+    assert!(
+        out.contains(&format!(
+            "normals: model {}",
+            relight::infer::builtin::NORMALS_NAME
+        )),
+        "{out}"
+    );
     let reshade = if relight::infer::builtin::RESHADE_BY_DEFAULT {
         format!("reshade: model {}", relight::infer::builtin::RESHADE_NAME)
     } else {
@@ -577,4 +584,66 @@ fn the_shipped_reshader_is_told_when_the_user_set_the_light() {
         max_code_difference(&image("estimated.png"), &set) > 1,
         "light_set did not reach the shipped network"
     );
+}
+
+#[test]
+fn the_shipped_normals_network_is_the_default_and_classical_is_selectable() {
+    let dir = tempfile::tempdir().unwrap();
+    let name = relight::infer::builtin::NORMALS_NAME;
+    let learned = harmonize(dir.path(), &["--backend", "tract", "-v"], "learned.png");
+    let err = stderr(&learned);
+    assert!(learned.status.success(), "{err}");
+    assert!(err.contains(name) && !err.contains("warning"), "{err}");
+    let classical = harmonize(
+        dir.path(),
+        &["--backend", "tract", "-v", "--model", "normals=classical"],
+        "classical.png",
+    );
+    let err = stderr(&classical);
+    assert!(classical.status.success(), "{err}");
+    assert!(!err.contains(name) && !err.contains("warning"), "{err}");
+    // Different normals, different relit object.
+    let a = image::open(dir.path().join("learned.png"))
+        .unwrap()
+        .to_rgb8();
+    let b = image::open(dir.path().join("classical.png"))
+        .unwrap()
+        .to_rgb8();
+    assert_ne!(a, b, "the learned normals changed nothing");
+    // `relight models` names the shipped model in the normals slot.
+    let out = relight(&["--backend", "tract", "models"]);
+    let text = stdout(&out);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(text.contains(&format!("normals: model {name}")), "{text}");
+    assert!(text.contains("input:  input float32 [1, 4, "), "{text}");
+    // `classical` wins over normals derived from a depth model, too.
+    let cfg = dir.path().join("config.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[models.depth]\npath = \"{}\"\nnormals_from_depth = true\n",
+            s(&fixture("depth_mean.onnx"))
+        ),
+    )
+    .unwrap();
+    for (flag, depth_normals) in [("normals=classical", false), ("normals=builtin", true)] {
+        let out = relight(&[
+            "--backend",
+            "tract",
+            "--config",
+            s(&cfg),
+            "--model",
+            flag,
+            "models",
+        ]);
+        let text = stdout(&out);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let line = text
+            .lines()
+            .find(|l| l.starts_with("normals: "))
+            .unwrap_or_default()
+            .to_owned();
+        assert_eq!(line.contains("depth"), depth_normals, "{flag}: {line}");
+        assert!(!line.contains(name), "{flag}: {line}");
+    }
 }

@@ -1461,6 +1461,13 @@ impl EditorApp {
         ui.horizontal(|ui| {
             ui.label(format!("backend: {}", self.config.backend_label));
             ui.separator();
+            let normals = self.config.stages.normals.name();
+            ui.label(if normals.contains(crate::infer::builtin::NORMALS_NAME) {
+                "normals: learned (object), layout prior (scene)".to_owned()
+            } else {
+                format!("normals: {normals}")
+            });
+            ui.separator();
             let resh = self.config.stages.reshader.name().to_owned();
             let t = match (self.edit.reshading, self.stats.last_reshade) {
                 (false, _) => "re-shading off".to_owned(),

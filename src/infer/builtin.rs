@@ -1,5 +1,5 @@
-//! Models compiled into the binary (DESIGN §3: the shipped re-shading
-//! network lives in `assets/models/` and works offline).
+//! Models compiled into the binary (DESIGN §3: the shipped networks live in
+//! `assets/models/` and work offline): the re-shader and the normals network.
 //!
 //! The project's re-shading model is trained in `training/` and exported to
 //! `assets/models/reshade.onnx`; it is embedded here, checked against the
@@ -19,3 +19,18 @@ pub const RESHADE_BY_DEFAULT: bool = true;
 
 /// How the embedded re-shading model is named in messages and `relight models`.
 pub const RESHADE_NAME: &str = "built-in assets/models/reshade.onnx";
+
+/// The embedded `assets/models/normals.onnx`: scene and object normals
+/// (RGB + object mask in, camera-space normals out), trained in `training/`
+/// (`layers_train.py`; model card `assets/models/NORMALS_MODEL_CARD.md`).
+/// It is the default of the `normals` slot; `--model normals=classical`
+/// selects the classical inflation / layout prior, which also stays the
+/// fallback when the network cannot run.
+pub const NORMALS_ONNX: Option<&[u8]> = Some(include_bytes!("../../assets/models/normals.onnx"));
+
+/// How the embedded normals model is named in messages and `relight models`.
+pub const NORMALS_NAME: &str = "built-in assets/models/normals.onnx";
+
+/// The embedded normals model's working long side: it learned whole scenes
+/// at 224-320 px and object crops at 128-224 px (`training/layers_train.py`).
+pub const NORMALS_SIZE: usize = 256;

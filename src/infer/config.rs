@@ -24,7 +24,7 @@
 //! normalize = "imagenet"
 //! multiple = 14
 //! size = 518
-//! normals_from_depth = true         # normals slot without a model: derive normals from this depth
+//! normals_from_depth = true         # no normals file (and not classical): normals from this depth, not the shipped network
 //! relief = 0.5                      # depth range as a fraction of the image's long side (normals from depth)
 //!
 //! [models.reshade]
@@ -107,7 +107,8 @@ pub struct SlotConfig {
     /// The `.onnx` file; `None` (or `builtin`) for the built-in stage.
     pub path: Option<PathBuf>,
     /// Working long side in pixels (default per slot: intrinsic and normals
-    /// 768, depth 518, albedo 256, reshade 256), at most 4096.
+    /// 768, depth 518, albedo 256, reshade 256; the shipped normals network
+    /// always runs at its own 256), at most 4096.
     pub size: Option<usize>,
     /// H and W are padded to a multiple of this (default 32).
     pub multiple: Option<usize>,
@@ -222,22 +223,24 @@ pub struct Config {
 /// What a slot runs, from its `path` value.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum ModelChoice {
-    /// The built-in stage (no `path`, or `path = "builtin"`); for `reshade`
-    /// this is the embedded network once one ships ([`super::builtin`]).
+    /// The built-in stage (no `path`, or `path = "builtin"`): the embedded
+    /// network where one ships (`normals`, `reshade`: [`super::builtin`]),
+    /// else the classical estimator.
     Builtin,
-    /// `path = "none"`: the classical built-in for every slot, and for
-    /// `reshade` the Lambertian pass-through even when a network is embedded.
+    /// `path = "classical"` (or `"none"`): the classical estimator, never a
+    /// network; for `reshade`, the Lambertian pass-through.
     Passthrough,
     /// An `.onnx` file.
     File(PathBuf),
 }
 
-/// Whether a `path` value is one of the keywords `builtin`, `built-in`, `none`.
+/// Whether a `path` value is one of the keywords `builtin`, `built-in`,
+/// `classical`, `none`.
 #[must_use]
 pub fn is_builtin(path: &Path) -> bool {
     matches!(
         path.to_str().map(str::to_ascii_lowercase).as_deref(),
-        Some("builtin" | "built-in" | "none" | "")
+        Some("builtin" | "built-in" | "classical" | "none" | "")
     )
 }
 
@@ -246,7 +249,7 @@ fn choice_of(path: Option<&Path>) -> ModelChoice {
         None => ModelChoice::Builtin,
         Some(p) => match p.to_str().map(str::to_ascii_lowercase).as_deref() {
             Some("builtin" | "built-in" | "") => ModelChoice::Builtin,
-            Some("none") => ModelChoice::Passthrough,
+            Some("none" | "classical") => ModelChoice::Passthrough,
             _ => ModelChoice::File(p.to_owned()),
         },
     }
@@ -355,7 +358,8 @@ impl Config {
         choice_of(path)
     }
 
-    /// Applies `--model SLOT=PATH` (`PATH` = `builtin` selects the built-in).
+    /// Applies `--model SLOT=PATH` (`PATH` = `builtin` selects the slot's
+    /// default, `classical` or `none` the classical estimator).
     pub fn set_model(&mut self, slot: Slot, path: PathBuf) {
         let entry = match slot {
             Slot::Intrinsic => &mut self.models.intrinsic,

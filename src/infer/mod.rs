@@ -13,9 +13,9 @@
 //! - [`config`]: the TOML configuration and `--model SLOT=PATH`.
 //! - [`adapters`]: DESIGN §1 buffers to and from each slot's tensors, at a
 //!   working size, padded and optionally tiled ([`tiling`]).
-//! - [`fallback`]: a failing model falls back to the built-in stage with a warning.
+//! - [`fallback`]: a failing model falls back to the classical stage with a warning.
 //! - [`stages`]: [`build_stages`], the `Stages` for a configuration.
-//! - [`builtin`]: models embedded in the binary (the shipped re-shader).
+//! - [`builtin`]: models embedded in the binary (the shipped normals and re-shading networks).
 //! - [`mod@bench`], [`npy`]: forward timings, and `.npy` input for `relight infer-npy`.
 //!
 //! A front end does:

@@ -10,7 +10,7 @@
 //! | slot | input 0 | output 0 |
 //! |---|---|---|
 //! | `intrinsic` | `[1,3,H,W]` RGB in \[0,1\], sRGB-encoded or linear (`input`) | `[1,1,H,W]` inverse shading `1/(1+S)` (the Careaga-Aksoy intrinsic nets' encoding), or `[1,3,H,W]` linear albedo |
-//! | `normals` | `[1,3,H,W]` RGB in \[0,1\] (`input`, `normalize`) | `[1,3,H,W]` normals in the declared `convention` and `range` |
+//! | `normals` | `[1,3,H,W]` RGB in \[0,1\] (`input`, `normalize`), or `[1,4,H,W]`: the same plus the object's soft mask (all 0 for a whole scene; the built-in model) | `[1,3,H,W]` normals in the declared `convention` and `range` |
 //! | `depth` | `[1,3,H,W]` RGB in \[0,1\] (`input`, `normalize`) | `[1,1,H,W]` or `[1,H,W]` relative disparity (larger = closer) or depth (`output`) |
 //! | `albedo` | `[1,4,H,W]`: composite albedo linear RGB + object mask | `[1,6]`: exposure (stops), white-balance gains r, g, b, saturation, tone-curve exponent |
 //! | `reshade` | `[1,9,H,W]`, [`crate::reshade::INPUT_CHANNELS`] encoded by [`crate::reshade::encode_input`] (the paper's), or `[1,10,H,W]`: the same plus [`crate::reshade::LIGHT_SET_CHANNEL`] (the shipped model) | `[1,1,H,W]` inverse shading `1/(1+S)` |
@@ -62,7 +62,9 @@ impl Slot {
     #[must_use]
     pub fn input_channels(self) -> &'static [i64] {
         match self {
-            Slot::Intrinsic | Slot::Normals | Slot::Depth => &[3],
+            Slot::Intrinsic | Slot::Depth => &[3],
+            // RGB, or RGB + the object's mask (0 for a whole scene: the built-in).
+            Slot::Normals => &[3, 4],
             Slot::Albedo => &[4],
             // The paper's nine, or nine + light_set (crate::reshade::LIGHT_SET_CHANNEL).
             Slot::Reshade => &[9, 10],
@@ -113,7 +115,7 @@ impl Slot {
                 "input 0 float32 [1, 3, H, W] RGB in [0,1]; output 0 float32 [1, 1, H, W] inverse shading 1/(1+S) or [1, 3, H, W] linear albedo"
             }
             Slot::Normals => {
-                "input 0 float32 [1, 3, H, W] RGB in [0,1]; output 0 float32 [1, 3, H, W] normals (convention and range as configured)"
+                "input 0 float32 [1, 3, H, W] RGB in [0,1], or [1, 4, H, W] RGB + object mask (0 for a scene); output 0 float32 [1, 3, H, W] normals (convention and range as configured)"
             }
             Slot::Depth => {
                 "input 0 float32 [1, 3, H, W] RGB in [0,1]; output 0 float32 [1, 1, H, W] or [1, H, W] relative disparity (larger = closer) or depth"

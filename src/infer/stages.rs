@@ -1,7 +1,10 @@
 //! Building the pipeline's [`Stages`] from the configuration: each slot
-//! with a model gets its adapter wrapped in a [`Fallback`] to the built-in;
-//! a model that cannot be loaded or breaks its contract leaves the
-//! built-in in place and a warning. Used by the CLI and the editor alike.
+//! with a model (a configured file, or the network embedded for `normals`
+//! and `reshade`) gets its adapter wrapped in a [`Fallback`] to the
+//! classical built-in; a file that cannot be loaded or breaks its contract
+//! leaves the slot's default in place (the embedded network where one
+//! ships, else the classical estimator) and a warning. Used by the CLI and
+//! the editor alike.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -9,12 +12,12 @@ use std::sync::Arc;
 use super::adapters::albedo::OnnxHarmonizer;
 use super::adapters::depth::{DepthNormals, OnnxDepth, DEFAULT_RELIEF};
 use super::adapters::intrinsic::OnnxIntrinsic;
-use super::adapters::normals::OnnxNormals;
+use super::adapters::normals::{ObjectNormals, OnnxNormals};
 use super::adapters::reshade::OnnxReshader;
 use super::adapters::Runner;
 use super::backend::{self, BackendChoice};
 use super::builtin;
-use super::config::{Config, ModelChoice};
+use super::config::{Config, ModelChoice, SlotConfig};
 use super::fallback::{Fallback, Warnings};
 use super::session::Model;
 use super::slots::Slot;
@@ -64,6 +67,7 @@ pub fn needs_backend(cfg: &Config) -> bool {
         .iter()
         .any(|&s| matches!(cfg.choice(s), ModelChoice::File(_)))
         || (builtin::RESHADE_ONNX.is_some() && cfg.choice(Slot::Reshade) == ModelChoice::Builtin)
+        || (builtin::NORMALS_ONNX.is_some() && cfg.choice(Slot::Normals) == ModelChoice::Builtin)
 }
 
 /// Builds the stages for `cfg` (backend started only when a slot needs it).
@@ -108,7 +112,35 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
             status.error = Some("no inference backend".into());
             return None;
         }
-        bind(slot, Model::load(&path), cfg, status, &warnings)
+        bind(slot, Model::load(&path), &cfg.slot(slot), status, &warnings)
+    };
+    // Binds an embedded model (`name` for messages) with `slot_cfg` when the
+    // backend runs. The slot's status describes it unless a configured file
+    // already failed there (the status then keeps that file and its error).
+    let embedded = |slot: Slot,
+                    bytes: &[u8],
+                    name: &str,
+                    slot_cfg: &SlotConfig,
+                    status: &mut SlotStatus|
+     -> Option<Runner> {
+        let name = PathBuf::from(name);
+        let mut scratch = status.clone();
+        let status = if status.model_source.is_some() {
+            &mut scratch
+        } else {
+            status
+        };
+        status.model_source = Some(name.clone());
+        if !backend_ok {
+            return None;
+        }
+        bind(
+            slot,
+            Model::from_bytes(bytes, &name),
+            slot_cfg,
+            status,
+            &warnings,
+        )
     };
 
     if let Some(r) = load(Slot::Intrinsic, &mut slots[0]) {
@@ -132,19 +164,55 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
             warnings.clone(),
         ));
     }
-    let normals_model: Option<Arc<dyn NormalsEstimator>> = match load(Slot::Normals, &mut slots[1])
+    // Normals: the configured file; else, with no file and not `classical`,
+    // normals from the configured depth model when asked
+    // (`normals_from_depth`); else (also when the file failed, as for
+    // reshade) the embedded network for the object with the classical
+    // layout prior for the scene ([`ObjectNormals`]: why there); else the
+    // classical estimator. The
+    // embedded network runs with its own fixed settings (sRGB in, relight
+    // axes, signed, its working size): the slot's `convention`, `normalize`,
+    // `size`... describe the user's model, not this one; only `tile` and
+    // `overlap` apply.
+    let choice = cfg.choice(Slot::Normals);
+    let user_cfg = cfg.slot(Slot::Normals);
+    let dc = cfg.slot(Slot::Depth);
+    let mut normals_model: Option<Arc<dyn NormalsEstimator>> = load(Slot::Normals, &mut slots[1])
+        .map(|r| Arc::new(OnnxNormals::new(r, &user_cfg)) as Arc<dyn NormalsEstimator>);
+    if normals_model.is_none()
+        && choice == ModelChoice::Builtin
+        && dc.normals_from_depth == Some(true)
     {
-        Some(r) => Some(Arc::new(OnnxNormals::new(r, &cfg.slot(Slot::Normals)))),
-        None => {
-            let dc = cfg.slot(Slot::Depth);
-            match (&depth_model, dc.normals_from_depth) {
-                (Some(d), Some(true)) if slots[1].model_source.is_none() => Some(Arc::new(
-                    DepthNormals::new(Arc::clone(d), dc.relief.unwrap_or(DEFAULT_RELIEF)),
-                )),
-                _ => None,
-            }
+        if let Some(d) = &depth_model {
+            normals_model = Some(Arc::new(DepthNormals::new(
+                Arc::clone(d),
+                dc.relief.unwrap_or(DEFAULT_RELIEF),
+            )));
         }
-    };
+    }
+    if normals_model.is_none() && choice != ModelChoice::Passthrough {
+        if let Some(bytes) = builtin::NORMALS_ONNX {
+            let own = SlotConfig {
+                size: Some(builtin::NORMALS_SIZE),
+                tile: user_cfg.tile,
+                overlap: user_cfg.overlap,
+                ..SlotConfig::default()
+            };
+            normals_model = embedded(
+                Slot::Normals,
+                bytes,
+                builtin::NORMALS_NAME,
+                &own,
+                &mut slots[1],
+            )
+            .map(|r| {
+                Arc::new(ObjectNormals::new(
+                    Arc::new(OnnxNormals::new(r, &own)),
+                    Arc::clone(&builtins.normals),
+                )) as Arc<dyn NormalsEstimator>
+            });
+        }
+    }
     if let Some(m) = normals_model {
         stages.normals = Arc::new(Fallback::new(
             m,
@@ -167,20 +235,13 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
     let mut reshade = load(Slot::Reshade, &mut slots[4]);
     if reshade.is_none() && cfg.choice(Slot::Reshade) != ModelChoice::Passthrough {
         if let Some(bytes) = builtin::RESHADE_ONNX {
-            let name = PathBuf::from(builtin::RESHADE_NAME);
-            let status = &mut slots[4];
-            if status.model_source.is_none() {
-                status.model_source = Some(name.clone());
-            }
-            if backend_ok {
-                reshade = bind(
-                    Slot::Reshade,
-                    Model::from_bytes(bytes, &name),
-                    cfg,
-                    status,
-                    &warnings,
-                );
-            }
+            reshade = embedded(
+                Slot::Reshade,
+                bytes,
+                builtin::RESHADE_NAME,
+                &cfg.slot(Slot::Reshade),
+                &mut slots[4],
+            );
         }
     }
     if let Some(r) = reshade {
@@ -214,14 +275,14 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
 fn bind(
     slot: Slot,
     model: crate::Result<Model>,
-    cfg: &Config,
+    slot_cfg: &SlotConfig,
     status: &mut SlotStatus,
     warnings: &Warnings,
 ) -> Option<Runner> {
     let runner = model.and_then(|m| {
         let m = Arc::new(m);
         status.model = Some(Arc::clone(&m));
-        Runner::new(slot, m, &cfg.slot(slot))
+        Runner::new(slot, m, slot_cfg)
     });
     match runner {
         Ok(r) => Some(r),

@@ -1,7 +1,8 @@
 //! The `normals` slot: a network that maps RGB to camera-space normals.
 //!
 //! Input `[1, 3, H, W]` RGB in \[0,1\] (`input = "srgb"` by default, or
-//! `"linear"`; optional ImageNet `normalize`). Output `[1, 3, H, W]` normals
+//! `"linear"`; optional ImageNet `normalize`), or `[1, 4, H, W]`: the same
+//! plus the object's soft mask. Output `[1, 3, H, W]` normals
 //! in the configured axes and range, converted to relight's camera space
 //! (x right, y up, z toward the viewer) and renormalised:
 //!
@@ -11,9 +12,11 @@
 //!   so a wall facing the camera, `(0, 0, -1)` in OpenCV axes, becomes `(0, 0, 1)`;
 //! - `range = "signed"` for components in [-1, 1], `"unit"` for `(n + 1) / 2`.
 //!
-//! Scene and object normals both come from the same forward pass on the
-//! image given (the whole background, or the object's crop with its
-//! surroundings); the mask is not fed to the network.
+//! Scene and object normals both come from one forward pass on the image
+//! given (the whole background, or the object's crop with its
+//! surroundings). A model with a fourth input channel also gets the
+//! object's soft mask there (all zeros for a whole scene), as the built-in
+//! network (`assets/models/normals.onnx`, trained in `training/`) expects.
 
 use glam::Vec3;
 
@@ -57,6 +60,8 @@ pub struct OnnxNormals {
     normalize: Normalization,
     convention: NormalsConvention,
     range: NormalsRange,
+    /// 3 (RGB) or 4 (RGB + mask).
+    channels: usize,
     name: String,
 }
 
@@ -65,7 +70,9 @@ impl OnnxNormals {
     #[must_use]
     pub fn new(runner: Runner, cfg: &SlotConfig) -> Self {
         let name = format!("onnx {}", runner.model.source().display());
+        let channels = crate::infer::slots::input_channels(runner.slot, &runner.model);
         Self {
+            channels,
             runner,
             encoding: cfg.input.unwrap_or_default(),
             normalize: cfg.normalize.unwrap_or_default(),
@@ -75,9 +82,24 @@ impl OnnxNormals {
         }
     }
 
-    /// Normals of `image`, at its size.
-    pub fn predict(&self, image: &Rgb) -> Result<Normals> {
-        let t = encode_rgb(image, self.encoding, self.normalize);
+    /// Normals of `image`, at its size; `mask` (same size) is the object's,
+    /// `None` for a whole scene. Only a four-channel model sees it.
+    pub fn predict(&self, image: &Rgb, mask: Option<&Plane>) -> Result<Normals> {
+        let mut t = encode_rgb(image, self.encoding, self.normalize);
+        if self.channels == 4 {
+            let n = image.width * image.height;
+            match mask {
+                Some(m) if (m.width, m.height) != (image.width, image.height) => {
+                    return Err(crate::error::Error::Invalid(format!(
+                        "object mask is {}x{} but its image is {}x{}",
+                        m.width, m.height, image.width, image.height
+                    )));
+                }
+                Some(m) => t.data.extend(m.data.iter().map(|v| v.clamp(0.0, 1.0))),
+                None => t.data.resize(4 * n, 0.0),
+            }
+            t.channels = 4;
+        }
         let out = self.runner.run_working(&t)?;
         let n = out.width * out.height;
         let (cx, cy, cz) = (
@@ -103,11 +125,57 @@ impl NormalsEstimator for OnnxNormals {
     }
 
     fn scene_normals(&self, image: &Rgb, _shading: &Plane) -> Result<Normals> {
-        self.predict(image)
+        self.predict(image, None)
     }
 
-    fn object_normals(&self, image: &Rgb, _shading: &Plane, _mask: &Plane) -> Result<Normals> {
-        self.predict(image)
+    fn object_normals(&self, image: &Rgb, _shading: &Plane, mask: &Plane) -> Result<Normals> {
+        self.predict(image, Some(mask))
+    }
+}
+
+/// The shipped default: a network's normals for the placed object, another
+/// estimator's (the classical wall/floor layout prior) for the scene and so
+/// for the light fit. Measured on the held-out renders
+/// (`training/layers_eval.py`), the shipped network's scene normals are
+/// closer to the truth than the layout prior's (9.2 vs 14.0 degrees median
+/// on "select") but the light fitted on them is worse (104 vs 53 degrees):
+/// once the normals have sideways components, the least-squares fit
+/// explains cast shadows and the Retinex shading's texture leakage as light
+/// direction. `--model normals=assets/models/normals.onnx` (the file) runs
+/// the network for both.
+pub struct ObjectNormals {
+    object: std::sync::Arc<dyn NormalsEstimator>,
+    scene: std::sync::Arc<dyn NormalsEstimator>,
+    name: String,
+}
+
+impl ObjectNormals {
+    /// `object` for the object crop, `scene` for the background.
+    #[must_use]
+    pub fn new(
+        object: std::sync::Arc<dyn NormalsEstimator>,
+        scene: std::sync::Arc<dyn NormalsEstimator>,
+    ) -> Self {
+        let name = format!("{} (object), {} (scene)", object.name(), scene.name());
+        Self {
+            object,
+            scene,
+            name,
+        }
+    }
+}
+
+impl NormalsEstimator for ObjectNormals {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn scene_normals(&self, image: &Rgb, shading: &Plane) -> Result<Normals> {
+        self.scene.scene_normals(image, shading)
+    }
+
+    fn object_normals(&self, image: &Rgb, shading: &Plane, mask: &Plane) -> Result<Normals> {
+        self.object.object_normals(image, shading, mask)
     }
 }
 
