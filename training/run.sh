@@ -58,6 +58,7 @@ eval_layers() {
   done
 }
 photos_layers() { nice -n 19 "$PY" training/layers_photos.py --json training/layers_photos.json; }
+light_fit_check() { for split in select test; do nice -n 19 "$PY" training/light_fit_check.py --split $split; done; }
 shadow_eval() {
   for split in select test; do
     nice -n 19 "$PY" training/shadow_eval.py --split $split --json training/shadow_eval_$split.json
@@ -74,7 +75,7 @@ for s in "${steps[@]}"; do
     render-held-out) render_held_out ;; shadow-eval) shadow_eval ;;
     render-layers) render_layers ;; render-layers-held-out) render_layers_held_out ;;
     train-layers) train_layers ;; export-layers) export_layers ;; eval-layers) eval_layers ;;
-    photos-layers) photos_layers ;;
+    photos-layers) photos_layers ;; light-fit-check) light_fit_check ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
 done
