@@ -410,3 +410,142 @@ fn snapshot_relit_demo_composite() {
         lum(&img2, -25.0)
     );
 }
+
+/// Normals and re-shading stages that panic while `fail` is set (else the
+/// classical normals and the pass-through).
+struct Faulty {
+    fail: Arc<std::sync::atomic::AtomicBool>,
+    normals: relight::normals::ClassicalNormals,
+}
+
+impl Faulty {
+    fn check(&self, what: &str) {
+        if self.fail.load(std::sync::atomic::Ordering::SeqCst) {
+            panic!("injected {what} fault");
+        }
+    }
+}
+
+impl relight::normals::NormalsEstimator for Faulty {
+    fn name(&self) -> &str {
+        "faulty normals"
+    }
+    fn scene_normals(
+        &self,
+        image: &relight::buffer::Rgb,
+        shading: &relight::buffer::Plane,
+    ) -> relight::Result<relight::buffer::Normals> {
+        self.check("normals");
+        self.normals.scene_normals(image, shading)
+    }
+    fn object_normals(
+        &self,
+        image: &relight::buffer::Rgb,
+        shading: &relight::buffer::Plane,
+        mask: &relight::buffer::Plane,
+    ) -> relight::Result<relight::buffer::Normals> {
+        self.check("normals");
+        self.normals.object_normals(image, shading, mask)
+    }
+}
+
+impl relight::reshade::Reshader for Faulty {
+    fn name(&self) -> &str {
+        "faulty re-shader"
+    }
+    fn reshade(
+        &self,
+        input: &relight::reshade::ReshadeInput<'_>,
+    ) -> relight::Result<relight::buffer::Plane> {
+        self.check("re-shade");
+        relight::reshade::NoReshade.reshade(input)
+    }
+}
+
+/// A panic in each kind of background job (object analysis, re-shading)
+/// and a failing export each show an error, and the session stays usable:
+/// the edit is kept and the next job succeeds.
+#[test]
+fn a_fault_in_any_background_job_shows_an_error_and_keeps_the_session() {
+    use std::sync::atomic::Ordering;
+    let fail = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let faulty = Arc::new(Faulty {
+        fail: Arc::clone(&fail),
+        normals: relight::normals::ClassicalNormals::default(),
+    });
+    let mut cfg = config();
+    cfg.stages.normals = faulty.clone();
+    cfg.stages.reshader = faulty;
+    let mut h = harness(EditorApp::new(cfg));
+    settle(&mut h);
+    assert!(h.state().is_ready(), "{:?}", h.state().errors());
+
+    // Object analysis: a nudge re-analyses the object; its normals panic.
+    fail.store(true, Ordering::SeqCst);
+    let light = h.state().edit.light;
+    h.key_press_modifiers(Modifiers::SHIFT, Key::ArrowLeft);
+    settle(&mut h);
+    let errors = h.state().errors().join("\n");
+    assert!(errors.contains("injected normals fault"), "{errors}");
+    assert_eq!(h.state().edit.light, light);
+    assert!(h.state().has_scene());
+    fail.store(false, Ordering::SeqCst);
+    h.get_by_label("Dismiss").click();
+    h.key_press_modifiers(Modifiers::SHIFT, Key::ArrowRight);
+    settle(&mut h);
+    assert!(h.state().is_ready(), "{:?}", h.state().errors());
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+
+    // Scene analysis: a new background whose analysis panics; the old scene stays.
+    let dir = tempfile::tempdir().unwrap();
+    let bg = dir.path().join("room.png");
+    image::RgbImage::from_fn(160, 100, |x, y| {
+        image::Rgb([(x + 60) as u8, (y + 80) as u8, 120])
+    })
+    .save(&bg)
+    .unwrap();
+    fail.store(true, Ordering::SeqCst);
+    drop_file(&mut h, &bg, false);
+    settle(&mut h);
+    let errors = h.state().errors().join("\n");
+    assert!(errors.contains("injected normals fault"), "{errors}");
+    assert!(h.state().has_scene() && h.state().background_path().is_none());
+    fail.store(false, Ordering::SeqCst);
+    h.get_by_label("Dismiss").click();
+    drop_file(&mut h, &bg, false);
+    settle(&mut h);
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    assert_eq!(h.state().background_path(), Some(bg.as_path()));
+
+    // Re-shading: a light change reruns the re-shader, which panics.
+    fail.store(true, Ordering::SeqCst);
+    h.state_mut().edit.light = LightEdit::default().with_direction(glam::Vec3::new(0.6, 0.5, 0.6));
+    settle(&mut h);
+    let errors = h.state().errors().join("\n");
+    assert!(errors.contains("re-shader"), "{errors}");
+    fail.store(false, Ordering::SeqCst);
+    h.get_by_label("Dismiss").click();
+    h.state_mut().edit.light = LightEdit::default().with_direction(glam::Vec3::new(-0.6, 0.5, 0.6));
+    settle(&mut h);
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+
+    // Export: into a folder that cannot be made (its parent is a file).
+    let blocker = dir.path().join("file.txt");
+    std::fs::write(&blocker, b"x").unwrap();
+    h.key_press_modifiers(Modifiers::COMMAND, Key::E);
+    settle(&mut h);
+    let bad = blocker.join("out.png");
+    set_text(&mut h, "Composite file", bad.to_str().unwrap());
+    h.get_by_label("Export composite").click();
+    settle(&mut h);
+    let errors = h.state().errors().join("\n");
+    assert!(errors.contains("out.png"), "{errors}");
+    h.get_by_label("Dismiss").click();
+    let good = dir.path().join("good.png");
+    set_text(&mut h, "Composite file", good.to_str().unwrap());
+    h.get_by_label("Export composite").click();
+    settle(&mut h);
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    assert!(good.is_file());
+    assert!(h.state().is_ready());
+}
