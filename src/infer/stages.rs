@@ -209,6 +209,7 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
                 Arc::new(ObjectNormals::new(
                     Arc::new(OnnxNormals::new(r, &own)),
                     Arc::clone(&builtins.normals),
+                    "classical wall/floor layout prior",
                 )) as Arc<dyn NormalsEstimator>
             });
         }

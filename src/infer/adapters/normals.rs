@@ -150,13 +150,16 @@ pub struct ObjectNormals {
 }
 
 impl ObjectNormals {
-    /// `object` for the object crop, `scene` for the background.
+    /// `object` for the object crop, `scene` for the background, which the
+    /// name calls `scene_label` (the classical estimator's own name is about
+    /// its object part).
     #[must_use]
     pub fn new(
         object: std::sync::Arc<dyn NormalsEstimator>,
         scene: std::sync::Arc<dyn NormalsEstimator>,
+        scene_label: &str,
     ) -> Self {
-        let name = format!("{} (object), {} (scene)", object.name(), scene.name());
+        let name = format!("{} (object), {scene_label} (scene)", object.name());
         Self {
             object,
             scene,
