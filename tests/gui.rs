@@ -549,3 +549,31 @@ fn a_fault_in_any_background_job_shows_an_error_and_keeps_the_session() {
     assert!(good.is_file());
     assert!(h.state().is_ready());
 }
+
+/// The shortcuts window lists every registry command with its shortcut,
+/// and the menus' entries run the same commands as the keys.
+#[test]
+fn the_shortcuts_window_and_the_menus_read_the_command_registry() {
+    use relight::gui::commands::COMMANDS;
+    let mut h = demo_harness();
+    // Edit > Reset light to estimate, after a light change, as Ctrl+R does.
+    let estimate = h.state().edit.light;
+    h.state_mut().edit.light = LightEdit::default().with_direction(glam::Vec3::new(0.6, 0.5, 0.6));
+    settle(&mut h);
+    h.get_by_label("Edit").click();
+    h.run();
+    h.get_by_label_contains("Reset light to estimate").click();
+    settle(&mut h);
+    assert_eq!(h.state().edit.light, estimate);
+    h.get_by_label("Help").click();
+    h.run();
+    h.get_by_label("Shortcuts").click();
+    settle(&mut h);
+    for info in COMMANDS {
+        assert!(
+            h.query_by_label(info.help).is_some(),
+            "{:?} missing from the shortcuts window",
+            info.command
+        );
+    }
+}

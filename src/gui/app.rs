@@ -12,8 +12,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use eframe::egui::{
-    self, Color32, ColorImage, Key, KeyboardShortcut, Modifiers, Pos2, Rect as ERect, Sense,
-    TextureHandle, TextureOptions, Vec2,
+    self, Color32, ColorImage, Key, Pos2, Rect as ERect, Sense, TextureHandle, TextureOptions, Vec2,
 };
 
 use crate::buffer::{Plane, Rect};
@@ -23,6 +22,7 @@ use crate::output::union;
 use crate::pipeline::{Options, Stages};
 use crate::shadow::{self, ShadowSettings};
 
+use super::commands::{self, Command};
 use super::controls::{controls_ui, ControlAction, ControlsInfo};
 use super::edit::{AlbedoControls, Edit, LightEdit};
 use super::history::History;
@@ -189,29 +189,6 @@ pub struct EditorApp {
     shadow_tool: bool,
     /// The display region the shadow covered on the last preview (redrawn when it moves).
     shadow_rect: Option<Rect>,
-}
-
-/// Keyboard shortcuts, listed in the menus.
-pub mod keys {
-    use super::{Key, KeyboardShortcut, Modifiers};
-    pub const UNDO: KeyboardShortcut = KeyboardShortcut::new(Modifiers::COMMAND, Key::Z);
-    pub const REDO: KeyboardShortcut =
-        KeyboardShortcut::new(Modifiers::COMMAND.plus(Modifiers::SHIFT), Key::Z);
-    pub const REDO_Y: KeyboardShortcut = KeyboardShortcut::new(Modifiers::COMMAND, Key::Y);
-    pub const OPEN_BG: KeyboardShortcut = KeyboardShortcut::new(Modifiers::COMMAND, Key::O);
-    pub const OPEN_OBJECT: KeyboardShortcut =
-        KeyboardShortcut::new(Modifiers::COMMAND.plus(Modifiers::SHIFT), Key::O);
-    pub const SAVE: KeyboardShortcut = KeyboardShortcut::new(Modifiers::COMMAND, Key::S);
-    pub const EXPORT: KeyboardShortcut = KeyboardShortcut::new(Modifiers::COMMAND, Key::E);
-    pub const RESET_LIGHT: KeyboardShortcut = KeyboardShortcut::new(Modifiers::COMMAND, Key::R);
-    pub const FIT: KeyboardShortcut = KeyboardShortcut::new(Modifiers::COMMAND, Key::Num0);
-    pub const ONE_TO_ONE: KeyboardShortcut = KeyboardShortcut::new(Modifiers::COMMAND, Key::Num1);
-    pub const ZOOM_IN: KeyboardShortcut = KeyboardShortcut::new(Modifiers::COMMAND, Key::Plus);
-    pub const ZOOM_OUT: KeyboardShortcut = KeyboardShortcut::new(Modifiers::COMMAND, Key::Minus);
-    /// Held: show the original (before) in the composite pane.
-    pub const COMPARE: Key = Key::B;
-    /// Back to the 2x2 grid.
-    pub const GRID: Key = Key::Escape;
 }
 
 fn texture_options() -> TextureOptions {
@@ -1055,53 +1032,50 @@ impl EditorApp {
         }
     }
 
+    /// Runs a registry command (from its shortcut or its menu entry).
+    fn run_command(&mut self, ctx: &egui::Context, c: Command) {
+        match c {
+            Command::Redo => self.redo(),
+            Command::Undo => self.undo(),
+            Command::OpenObject => self.dialog_open_object(),
+            Command::OpenBackground => self.dialog_open_background(),
+            Command::SaveProject => self.dialog_save_project(),
+            Command::Export => self.export_ui.open = true,
+            Command::ResetLight => self.reset_light(),
+            Command::Fit => self.view = View::default(),
+            Command::OneToOne => {
+                if let Some(at) = self.composite_at {
+                    self.view.zoom = self.view.one_to_one(&at, ctx.pixels_per_point());
+                }
+            }
+            Command::ZoomIn => {
+                self.view.zoom = (self.view.zoom * 1.25).min(super::panes::ZOOM_RANGE.1);
+            }
+            Command::ZoomOut => {
+                self.view.zoom = (self.view.zoom / 1.25).max(super::panes::ZOOM_RANGE.0);
+            }
+        }
+    }
+
     fn handle_shortcuts(&mut self, ctx: &egui::Context) {
         if ctx.egui_wants_keyboard_input() {
             return;
         }
-        let consume = |s: &KeyboardShortcut| ctx.input_mut(|i| i.consume_shortcut(s));
-        if consume(&keys::REDO) || consume(&keys::REDO_Y) {
-            self.redo();
-        }
-        if consume(&keys::UNDO) {
-            self.undo();
-        }
-        if consume(&keys::OPEN_OBJECT) {
-            self.dialog_open_object();
-        }
-        if consume(&keys::OPEN_BG) {
-            self.dialog_open_background();
-        }
-        if consume(&keys::SAVE) {
-            self.dialog_save_project();
-        }
-        if consume(&keys::EXPORT) {
-            self.export_ui.open = true;
-        }
-        if consume(&keys::RESET_LIGHT) {
-            self.reset_light();
-        }
-        if consume(&keys::FIT) {
-            self.view = View::default();
-        }
-        if consume(&keys::ONE_TO_ONE) {
-            if let Some(at) = self.composite_at {
-                let ppp = ctx.pixels_per_point();
-                self.view.zoom = self.view.one_to_one(&at, ppp);
+        for info in commands::COMMANDS {
+            if info
+                .shortcuts
+                .iter()
+                .any(|s| ctx.input_mut(|i| i.consume_shortcut(s)))
+            {
+                self.run_command(ctx, info.command);
             }
-        }
-        if consume(&keys::ZOOM_IN) {
-            self.view.zoom = (self.view.zoom * 1.25).min(super::panes::ZOOM_RANGE.1);
-        }
-        if consume(&keys::ZOOM_OUT) {
-            self.view.zoom = (self.view.zoom / 1.25).max(super::panes::ZOOM_RANGE.0);
         }
         let (pressed, shift, no_mods) = ctx.input(|i| {
             let p: Vec<Key> = Layer::ALL
                 .iter()
                 .map(|l| l.key())
                 .chain([
-                    keys::GRID,
+                    commands::GRID,
                     Key::ArrowLeft,
                     Key::ArrowRight,
                     Key::ArrowUp,
@@ -1125,7 +1099,7 @@ impl EditorApp {
                 } else {
                     Some(*l)
                 };
-            } else if k == keys::GRID {
+            } else if k == commands::GRID {
                 self.maximised = None;
             } else if self.object.is_some() {
                 let step =
@@ -1271,25 +1245,11 @@ impl EditorApp {
                     self.open_object(Source::Demo);
                     ui.close();
                 }
-                if ui
-                    .add(
-                        egui::Button::new("Open background…")
-                            .shortcut_text(ui.ctx().format_shortcut(&keys::OPEN_BG)),
-                    )
-                    .clicked()
-                {
-                    ui.close();
-                    self.dialog_open_background();
-                }
-                if ui
-                    .add(
-                        egui::Button::new("Open object…")
-                            .shortcut_text(ui.ctx().format_shortcut(&keys::OPEN_OBJECT)),
-                    )
-                    .clicked()
-                {
-                    ui.close();
-                    self.dialog_open_object();
+                for c in [Command::OpenBackground, Command::OpenObject] {
+                    if c.button(ui, true) {
+                        ui.close();
+                        self.run_command(ui.ctx(), c);
+                    }
                 }
                 if ui.button("Open mask…").clicked() {
                     ui.close();
@@ -1326,25 +1286,11 @@ impl EditorApp {
                     }
                 });
                 ui.separator();
-                if ui
-                    .add(
-                        egui::Button::new("Save project…")
-                            .shortcut_text(ui.ctx().format_shortcut(&keys::SAVE)),
-                    )
-                    .clicked()
-                {
-                    ui.close();
-                    self.dialog_save_project();
-                }
-                if ui
-                    .add(
-                        egui::Button::new("Export…")
-                            .shortcut_text(ui.ctx().format_shortcut(&keys::EXPORT)),
-                    )
-                    .clicked()
-                {
-                    ui.close();
-                    self.export_ui.open = true;
+                for c in [Command::SaveProject, Command::Export] {
+                    if c.button(ui, true) {
+                        ui.close();
+                        self.run_command(ui.ctx(), c);
+                    }
                 }
                 ui.separator();
                 if ui.button("Quit").clicked() {
@@ -1352,41 +1298,19 @@ impl EditorApp {
                 }
             });
             ui.menu_button("Edit", |ui| {
-                if ui
-                    .add_enabled(
-                        self.history.can_undo(&self.edit),
-                        egui::Button::new("Undo")
-                            .shortcut_text(ui.ctx().format_shortcut(&keys::UNDO)),
-                    )
-                    .clicked()
-                {
-                    self.undo();
-                    ui.close();
-                }
-                let redo_text = format!(
-                    "{} / {}",
-                    ui.ctx().format_shortcut(&keys::REDO),
-                    ui.ctx().format_shortcut(&keys::REDO_Y)
-                );
-                if ui
-                    .add_enabled(
-                        self.history.can_redo(),
-                        egui::Button::new("Redo").shortcut_text(redo_text),
-                    )
-                    .clicked()
-                {
-                    self.redo();
-                    ui.close();
+                let can = [
+                    (Command::Undo, self.history.can_undo(&self.edit)),
+                    (Command::Redo, self.history.can_redo()),
+                ];
+                for (c, enabled) in can {
+                    if c.button(ui, enabled) {
+                        self.run_command(ui.ctx(), c);
+                        ui.close();
+                    }
                 }
                 ui.separator();
-                if ui
-                    .add(
-                        egui::Button::new("Reset light to estimate")
-                            .shortcut_text(ui.ctx().format_shortcut(&keys::RESET_LIGHT)),
-                    )
-                    .clicked()
-                {
-                    self.reset_light();
+                if Command::ResetLight.button(ui, true) {
+                    self.run_command(ui.ctx(), Command::ResetLight);
                     ui.close();
                 }
                 if ui
@@ -1421,27 +1345,11 @@ impl EditorApp {
                     ui.close();
                 }
                 ui.separator();
-                if ui
-                    .add(
-                        egui::Button::new("Fit")
-                            .shortcut_text(ui.ctx().format_shortcut(&keys::FIT)),
-                    )
-                    .clicked()
-                {
-                    self.view = View::default();
-                    ui.close();
-                }
-                if ui
-                    .add(
-                        egui::Button::new("1:1 pixels")
-                            .shortcut_text(ui.ctx().format_shortcut(&keys::ONE_TO_ONE)),
-                    )
-                    .clicked()
-                {
-                    if let Some(at) = self.composite_at {
-                        self.view.zoom = self.view.one_to_one(&at, ui.ctx().pixels_per_point());
+                for c in [Command::Fit, Command::OneToOne] {
+                    if c.button(ui, true) {
+                        self.run_command(ui.ctx(), c);
+                        ui.close();
                     }
-                    ui.close();
                 }
                 ui.add(egui::Button::new("Zoom").shortcut_text("Wheel / pinch, Ctrl+= Ctrl+-"));
                 ui.add(egui::Button::new("Pan").shortcut_text("Space-drag / middle-drag"));
@@ -1640,19 +1548,19 @@ impl EditorApp {
                             "zoom (over the object in the composite: scale it)",
                         ),
                         ("space-drag, middle-drag", "pan"),
-                        ("Ctrl+0 / Ctrl+1", "fit / 1:1 pixels"),
                         ("drag in the composite", "move the object"),
                         ("arrows (Shift)", "nudge the object 1 (10) px"),
                         ("drag on the sphere", "light direction"),
                         ("hold B", "compare with the original"),
-                        ("Ctrl+Z, Ctrl+Shift+Z / Ctrl+Y", "undo, redo"),
-                        ("Ctrl+R", "reset the light to the estimate"),
-                        ("Ctrl+O / Ctrl+Shift+O", "open background / object"),
-                        ("Ctrl+S, Ctrl+E", "save project, export"),
                     ];
                     for (k, what) in rows {
                         ui.monospace(*k);
                         ui.label(*what);
+                        ui.end_row();
+                    }
+                    for info in commands::COMMANDS {
+                        ui.monospace(info.command.shortcut_text(ui.ctx()));
+                        ui.label(info.help);
                         ui.end_row();
                     }
                 });
@@ -1705,7 +1613,7 @@ impl EditorApp {
         painter.rect_filled(rect, 0.0, Color32::from_gray(24));
         let uv = ERect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0));
         let compare =
-            ui.input(|i| i.key_down(keys::COMPARE)) && !ui.ctx().egui_wants_keyboard_input();
+            ui.input(|i| i.key_down(commands::COMPARE)) && !ui.ctx().egui_wants_keyboard_input();
         let object_moved = self.object.is_some()
             && self.placed.as_ref().map(|p| p.placement) != Some(self.edit.placement);
         let mut footprint = None;

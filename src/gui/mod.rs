@@ -6,6 +6,7 @@
 
 pub mod app;
 pub mod bench;
+pub mod commands;
 pub mod controls;
 pub mod demo;
 pub mod edit;
