@@ -34,12 +34,14 @@ def load(ckpt):
     return net.eval(), st
 
 
-def export(net, out):
-    x = torch.rand(1, IN_CHANNELS, 128, 160)
+def export_onnx(net, out, in_channels, output_name, producer, doc):
+    """`net` to ONNX opset 17 at `out`: batch 1, H/W declared "32*h"/"32*w"
+    (tract's shape inference needs them at the U-Net's skip concatenations)."""
+    x = torch.rand(1, in_channels, 128, 160)
     tmp = out + ".tmp"
     torch.onnx.export(
-        net, (x,), tmp, opset_version=17, input_names=["input"], output_names=["inv_shading"],
-        dynamic_axes={"input": {2: "H", 3: "W"}, "inv_shading": {2: "H", 3: "W"}}, dynamo=False,
+        net, (x,), tmp, opset_version=17, input_names=["input"], output_names=[output_name],
+        dynamic_axes={"input": {2: "H", 3: "W"}, output_name: {2: "H", 3: "W"}}, dynamo=False,
     )
     m = onnx.load(tmp)
     for v in list(m.graph.input) + list(m.graph.output):
@@ -48,22 +50,44 @@ def export(net, out):
         dims[0].dim_value = 1
         dims[2].dim_param = "32*h"
         dims[3].dim_param = "32*w"
-    m.producer_name = "relight training/export.py"
-    m.doc_string = ("relight re-shading net: input [1,10,H,W] (mask, A*S~ rgb, 1/(1+S~), (n+1)/2, depth, "
-                    "light_set: 1 = light set by the user, 0 = estimated), "
-                    "output [1,1,H,W] = 1/(1+S); H, W multiples of 32. MIT OR Apache-2.0.")
+    m.producer_name = producer
+    m.doc_string = doc
     onnx.checker.check_model(m)
     onnx.save(m, out)
     os.remove(tmp)
 
 
-def verify(net, out, threads=2, reps=20):
+def ort_session(path, threads):
+    """An ONNX Runtime CPU session with `threads` intra-op threads."""
     import onnxruntime as ort
 
     so = ort.SessionOptions()
     so.intra_op_num_threads = threads
     so.inter_op_num_threads = 1
-    sess = ort.InferenceSession(out, so, providers=["CPUExecutionProvider"])
+    return ort.InferenceSession(path, so, providers=["CPUExecutionProvider"])
+
+
+def forward_ms(sess, x, reps, warm=3):
+    """Forward times of `x` in ms after `warm` passes, sorted."""
+    for _ in range(warm):
+        sess.run(None, {"input": x})
+    ts = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        sess.run(None, {"input": x})
+        ts.append(1000 * (time.perf_counter() - t))
+    return sorted(ts)
+
+
+def export(net, out):
+    export_onnx(net, out, IN_CHANNELS, "inv_shading", "relight training/export.py",
+                "relight re-shading net: input [1,10,H,W] (mask, A*S~ rgb, 1/(1+S~), (n+1)/2, depth, "
+                "light_set: 1 = light set by the user, 0 = estimated), "
+                "output [1,1,H,W] = 1/(1+S); H, W multiples of 32. MIT OR Apache-2.0.")
+
+
+def verify(net, out, threads=2, reps=20):
+    sess = ort_session(out, threads)
     res = {}
     for (w, h) in ((256, 256), (320, 192)):
         x = np.random.default_rng(0).random((1, IN_CHANNELS, h, w), dtype=np.float32)
@@ -75,15 +99,9 @@ def verify(net, out, threads=2, reps=20):
         res[f"{w}x{h}"] = {"max_abs_diff_vs_torch": float(np.abs(y - yt).max()), "min": float(y.min()),
                            "max": float(y.max())}
     x = np.random.default_rng(1).random((1, IN_CHANNELS, 256, 256), dtype=np.float32)
-    for _ in range(3):
-        sess.run(None, {"input": x})
-    ts = []
-    for _ in range(reps):
-        t = time.perf_counter()
-        sess.run(None, {"input": x})
-        ts.append(time.perf_counter() - t)
-    res["ort_256x256_ms_median"] = 1000 * float(np.median(ts))
-    res["ort_256x256_ms_min"] = 1000 * float(np.min(ts))
+    ts = forward_ms(sess, x, reps)
+    res["ort_256x256_ms_median"] = float(np.median(ts))
+    res["ort_256x256_ms_min"] = float(np.min(ts))
     res["threads"] = threads
     res["onnx_bytes"] = os.path.getsize(out)
     res["params"] = param_count(net)

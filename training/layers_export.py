@@ -15,15 +15,14 @@ import argparse
 import json
 import os
 import sys
-import time
 
 import numpy as np
-import onnx
 import torch
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from layers_model import IN_CHANNELS, NormalsNet  # noqa: E402
+from export import export_onnx, forward_ms, ort_session  # noqa: E402
 from model import param_count  # noqa: E402
 
 DOC = ("relight normals net (training/layers_model.py): input [1,4,H,W] = sRGB r, g, b in [0,1] + mask "
@@ -39,33 +38,11 @@ def load(ckpt):
 
 
 def export(net, out):
-    x = torch.rand(1, IN_CHANNELS, 128, 160)
-    tmp = out + ".tmp"
-    torch.onnx.export(
-        net, (x,), tmp, opset_version=17, input_names=["input"], output_names=["normals"],
-        dynamic_axes={"input": {2: "H", 3: "W"}, "normals": {2: "H", 3: "W"}}, dynamo=False,
-    )
-    m = onnx.load(tmp)
-    for v in list(m.graph.input) + list(m.graph.output):
-        dims = v.type.tensor_type.shape.dim
-        dims[0].ClearField("dim_param")
-        dims[0].dim_value = 1
-        dims[2].dim_param = "32*h"
-        dims[3].dim_param = "32*w"
-    m.producer_name = "relight training/layers_export.py"
-    m.doc_string = DOC
-    onnx.checker.check_model(m)
-    onnx.save(m, out)
-    os.remove(tmp)
+    export_onnx(net, out, IN_CHANNELS, "normals", "relight training/layers_export.py", DOC)
 
 
 def verify(net, out, threads=2, reps=10):
-    import onnxruntime as ort
-
-    so = ort.SessionOptions()
-    so.intra_op_num_threads = threads
-    so.inter_op_num_threads = 1
-    sess = ort.InferenceSession(out, so, providers=["CPUExecutionProvider"])
+    sess = ort_session(out, threads)
     res = {}
     for (w, h) in ((256, 256), (320, 192)):
         x = np.random.default_rng(0).random((1, IN_CHANNELS, h, w), dtype=np.float32)
@@ -76,14 +53,7 @@ def verify(net, out, threads=2, reps=10):
         assert np.all(np.isfinite(y))
         res[f"{w}x{h}"] = {"max_abs_diff_vs_torch": float(np.abs(y - yt).max())}
     x = np.random.default_rng(1).random((1, IN_CHANNELS, 256, 320), dtype=np.float32)
-    for _ in range(2):
-        sess.run(None, {"input": x})
-    ts = []
-    for _ in range(reps):
-        t = time.perf_counter()
-        sess.run(None, {"input": x})
-        ts.append(time.perf_counter() - t)
-    res["ort_320x256_ms_median"] = 1000 * float(np.median(ts))
+    res["ort_320x256_ms_median"] = float(np.median(forward_ms(sess, x, reps, warm=2)))
     res["threads"] = threads
     res["onnx_bytes"] = os.path.getsize(out)
     res["params"] = param_count(net)

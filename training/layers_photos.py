@@ -60,6 +60,13 @@ def strip(tiles, h):
     return np.concatenate(out[:-1], 1)
 
 
+def result_crop(out, layers):
+    """Writes the object's region of the output `out` (layers.json's crop) as layers/result_crop.png."""
+    c = json.load(open(os.path.join(layers, "layers.json")))["crop"]
+    crop = Image.open(out).convert("RGB").crop((c["x"], c["y"], c["x"] + c["width"], c["y"] + c["height"]))
+    crop.save(os.path.join(layers, "result_crop.png"))
+
+
 def model_flag(est):
     return ["--model", "normals=classical"] if est == "classical" else []
 
@@ -90,9 +97,7 @@ def main():
             out = os.path.join(a.out, f"c_{name}_{est}.png")
             run([bin_, "harmonize", "--bg", bg, "--composite", os.path.join(d, "composite.png"),
                  "--mask", os.path.join(d, "mask.png"), "--out", out, "--layers", lay] + model_flag(est))
-            c = json.load(open(os.path.join(lay, "layers.json")))["crop"]
-            crop = Image.open(out).convert("RGB").crop((c["x"], c["y"], c["x"] + c["width"], c["y"] + c["height"]))
-            crop.save(os.path.join(lay, "result_crop.png"))
+            result_crop(out, lay)
             rows.append(strip([tile(os.path.join(lay, "result_crop.png"), h), tile(os.path.join(lay, "normals.png"), h),
                                tile(os.path.join(lay, "refined_shading.png"), h),
                                tile(os.path.join(lay, "bg_normals.png"), h)], h))
@@ -124,9 +129,7 @@ def main():
             out = os.path.join(a.out, f"f_{name}_{est}.png")
             run([bin_, "compose", "--bg", classroom, "--fg", os.path.join(fg, "image.png"),
                  "--mask", os.path.join(fg, "mask.png"), "--out", out, "--layers", lay] + model_flag(est))
-            c = json.load(open(os.path.join(lay, "layers.json")))["crop"]
-            crop = Image.open(out).convert("RGB").crop((c["x"], c["y"], c["x"] + c["width"], c["y"] + c["height"]))
-            crop.save(os.path.join(lay, "result_crop.png"))
+            result_crop(out, lay)
             rows.append(strip([tile(os.path.join(lay, "result_crop.png"), h), tile(os.path.join(lay, "normals.png"), h),
                                tile(os.path.join(lay, "refined_shading.png"), h)], h))
         Image.fromarray(np.concatenate(rows, 0)).save(os.path.join(a.out, f"foreground_{name}.png"))

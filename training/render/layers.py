@@ -72,19 +72,8 @@ def render_scene(mi, scene_id, out, spp, size):
     if os.path.exists(os.path.join(final, "meta.json")):
         return "skip"
     os.makedirs(out, exist_ok=True)
-    lock = final + ".lock"
-    try:
-        pid = int(open(lock).read() or 0)
-        os.kill(pid, 0)
-    except (FileNotFoundError, ValueError):
-        pass
-    except ProcessLookupError:
-        os.remove(lock)
-    try:
-        fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        os.write(fd, str(os.getpid()).encode())
-        os.close(fd)
-    except FileExistsError:
+    lock = R.take_lock(final)
+    if lock is None:
         return "locked"
     tmp = final + f".tmp{os.getpid()}"
     try:
@@ -116,18 +105,10 @@ def render_scene(mi, scene_id, out, spp, size):
         }
         with open(os.path.join(tmp, "meta.json"), "w") as fh:
             json.dump(meta, fh, indent=1)
-        for f in os.listdir(tmp):
-            if f.endswith(".ply"):
-                os.remove(os.path.join(tmp, f))
-        shutil.rmtree(final, ignore_errors=True)
-        os.rename(tmp, final)
+        R.publish(tmp, final)
         return f"done {time.time() - t0:.1f}s {desc['kind']}"
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-        try:
-            os.remove(lock)
-        except FileNotFoundError:
-            pass
+        R.release(tmp, lock)
 
 
 def main():

@@ -326,13 +326,12 @@ def upgrade(mi, final, scene_id, size):
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def render_scene(mi, scene_id, out, spp, size):
-    final = os.path.join(out, f"s{scene_id:05d}")
-    if os.path.exists(os.path.join(final, "meta.json")):
-        return upgrade(mi, final, scene_id, size)
-    os.makedirs(out, exist_ok=True)
+def take_lock(final):
+    """Claims the scene folder `final` for this process: the lock file's
+    path, or None while a live worker holds it (the lock of a dead, killed
+    worker is stale and taken over)."""
     lock = final + ".lock"
-    try:  # a lock whose process is gone (killed worker) is stale
+    try:
         pid = int(open(lock).read() or 0)
         os.kill(pid, 0)
     except (FileNotFoundError, ValueError):
@@ -344,6 +343,35 @@ def render_scene(mi, scene_id, out, spp, size):
         os.write(fd, str(os.getpid()).encode())
         os.close(fd)
     except FileExistsError:
+        return None
+    return lock
+
+
+def publish(tmp, final):
+    """Drops the scene's meshes and moves the finished `tmp` folder to `final`."""
+    for f in os.listdir(tmp):
+        if f.endswith(".ply"):
+            os.remove(os.path.join(tmp, f))
+    shutil.rmtree(final, ignore_errors=True)
+    os.rename(tmp, final)
+
+
+def release(tmp, lock):
+    """Removes what is left of `tmp` and the lock (after success or failure)."""
+    shutil.rmtree(tmp, ignore_errors=True)
+    try:
+        os.remove(lock)
+    except FileNotFoundError:
+        pass
+
+
+def render_scene(mi, scene_id, out, spp, size):
+    final = os.path.join(out, f"s{scene_id:05d}")
+    if os.path.exists(os.path.join(final, "meta.json")):
+        return upgrade(mi, final, scene_id, size)
+    os.makedirs(out, exist_ok=True)
+    lock = take_lock(final)
+    if lock is None:
         return "locked"
     tmp = final + f".tmp{os.getpid()}"
     try:
@@ -388,18 +416,10 @@ def render_scene(mi, scene_id, out, spp, size):
         }
         with open(os.path.join(tmp, "meta.json"), "w") as fh:
             json.dump(meta, fh, indent=1)
-        for f in os.listdir(tmp):
-            if f.endswith(".ply"):
-                os.remove(os.path.join(tmp, f))
-        shutil.rmtree(final, ignore_errors=True)
-        os.rename(tmp, final)
+        publish(tmp, final)
         return f"done {time.time() - t0:.1f}s {desc['kind']}"
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-        try:
-            os.remove(lock)
-        except FileNotFoundError:
-            pass
+        release(tmp, lock)
 
 
 def main():
