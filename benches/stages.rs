@@ -213,10 +213,7 @@ fn editor_preview(c: &mut Criterion) {
     };
     let object = relight::pipeline::analyse_object_linear(&Stages::default(), rect, img, mask)
         .unwrap_or_else(|e| panic!("{e}"));
-    let light = LightEdit::from_light(&Light {
-        direction: Vec3::new(0.4, 0.5, 0.77).normalize(),
-        ambient: 0.3,
-    });
+    let light = LightEdit::from_light(&Light::new(Vec3::new(0.4, 0.5, 0.77), 1.0, 0.3));
     let lut = SrgbLut::default();
     let albedo = object.intrinsic.albedo.clone();
     let mut g = c.benchmark_group("editor");

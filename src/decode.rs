@@ -5,6 +5,7 @@
 //! pixel is allocated. The original pixels are kept in a [`Raster`] so the final
 //! composite can copy every pixel outside the mask byte for byte.
 
+use std::io::{BufRead, Cursor, Seek};
 use std::path::{Path, PathBuf};
 
 use image::{DynamicImage, ImageDecoder, ImageError, ImageReader};
@@ -44,7 +45,26 @@ pub fn decode_image(path: &Path, limits: Limits) -> Result<DynamicImage> {
             path: path.to_owned(),
             io,
         })?;
-    let mut reader = reader;
+    decode_reader(reader, path, limits)
+}
+
+/// Decodes an image held in memory (`name` for messages) exactly as
+/// [`decode_image`] decodes a file: format from the content, same limits.
+pub fn decode_bytes(bytes: &[u8], name: &Path, limits: Limits) -> Result<DynamicImage> {
+    let reader = ImageReader::new(Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|io| Error::Read {
+            path: name.to_owned(),
+            io,
+        })?;
+    decode_reader(reader, name, limits)
+}
+
+fn decode_reader<R: BufRead + Seek>(
+    mut reader: ImageReader<R>,
+    path: &Path,
+    limits: Limits,
+) -> Result<DynamicImage> {
     let mut l = image::Limits::default();
     l.max_image_width = Some(limits.max_side);
     l.max_image_height = Some(limits.max_side);
@@ -102,7 +122,15 @@ fn image_error(path: &Path, e: ImageError) -> Error {
 
 /// Decodes a colour image into a [`Raster`], refusing NaN, infinite or negative floats.
 pub fn load_raster(path: &Path, limits: Limits) -> Result<Raster> {
-    let img = decode_image(path, limits)?;
+    raster_from(decode_image(path, limits)?, path)
+}
+
+/// [`load_raster`] for an image held in memory (`name` for messages).
+pub fn raster_from_bytes(bytes: &[u8], name: &Path, limits: Limits) -> Result<Raster> {
+    raster_from(decode_bytes(bytes, name, limits)?, name)
+}
+
+fn raster_from(img: DynamicImage, path: &Path) -> Result<Raster> {
     let has_alpha = img.color().has_alpha();
     let raster = match img {
         DynamicImage::ImageRgb8(i) => Raster::Rgb8(i),
@@ -159,7 +187,15 @@ fn check_floats(path: &Path, data: &[f32]) -> Result<()> {
 /// the alpha is the mask; otherwise the luminance of the colour channels is.
 /// L, LA, RGB, RGBA, 8/16-bit and float files are accepted.
 pub fn load_mask(path: &Path, limits: Limits) -> Result<Plane> {
-    let img = decode_image(path, limits)?;
+    mask_from(decode_image(path, limits)?, path)
+}
+
+/// [`load_mask`] for a mask held in memory (`name` for messages).
+pub fn mask_from_bytes(bytes: &[u8], name: &Path, limits: Limits) -> Result<Plane> {
+    mask_from(decode_bytes(bytes, name, limits)?, name)
+}
+
+fn mask_from(img: DynamicImage, path: &Path) -> Result<Plane> {
     let (w, h) = (img.width() as usize, img.height() as usize);
     if let DynamicImage::ImageRgb32F(_) | DynamicImage::ImageRgba32F(_) = img {
         check_floats(path, img.to_rgba32f().as_raw())?;

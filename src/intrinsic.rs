@@ -1,4 +1,5 @@
-//! Intrinsic decomposition `I = A * S` (albedo RGB in \[0,1\], grey shading >= 0).
+//! Intrinsic decomposition `I = A * S` (albedo RGB in \[0,1\], shading >= 0,
+//! RGB where the light is coloured: stored as its luminance and a colour).
 //!
 //! The built-in method is a classical colour Retinex (Land and McCann 1971;
 //! Funt, Drew and Brockington 1992, with the chromaticity cue that Tappen,
@@ -18,13 +19,57 @@ use crate::buffer::{Image, Plane, Rgb};
 use crate::error::Result;
 use crate::filter;
 
-/// Albedo and shading of an image, with `albedo * shading == image` per pixel.
+/// Albedo and shading of an image, with `albedo * shading * tint == image`
+/// per pixel and channel (DESIGN §1: the light's colour is in the shading).
+///
+/// The shading is kept as its luminance (what the light fit, the normals
+/// and the one-channel networks read) and an optional per-pixel colour: the
+/// classical Retinex assumes white light and has none.
 #[derive(Clone, Debug)]
 pub struct Intrinsic {
     /// Reflectance, linear RGB in \[0,1\].
     pub albedo: Rgb,
-    /// Grey shading, linear, >= 0 (above 1 under bright light).
+    /// Shading luminance, linear, >= 0 (above 1 under bright light).
     pub shading: Plane,
+    /// The shading's colour, RGB shading / its luminance (unit luminance);
+    /// `None` is white everywhere.
+    pub tint: Option<Rgb>,
+}
+
+impl Intrinsic {
+    /// A decomposition under white light (grey shading).
+    #[must_use]
+    pub fn grey(albedo: Rgb, shading: Plane) -> Self {
+        Self {
+            albedo,
+            shading,
+            tint: None,
+        }
+    }
+
+    /// The shading's colour at pixel `i` (white without a tint).
+    #[inline]
+    #[must_use]
+    pub fn tint_at(&self, i: usize) -> [f32; 3] {
+        self.tint.as_ref().map_or([1.0; 3], |t| t.data[i])
+    }
+
+    /// The RGB shading `shading * tint`.
+    #[must_use]
+    pub fn shading_rgb(&self) -> Rgb {
+        match &self.tint {
+            Some(t) => t.zip_map(&self.shading, |c, s| c.map(|v| v * s)),
+            None => self.shading.map(|s| [s; 3]),
+        }
+    }
+
+    /// The tint, or white, as an image of the shading's size.
+    #[must_use]
+    pub fn tint_or_white(&self) -> Rgb {
+        self.tint
+            .clone()
+            .unwrap_or_else(|| Rgb::filled(self.shading.width, self.shading.height, [1.0; 3]))
+    }
 }
 
 /// A method that splits linear RGB into albedo and shading.
@@ -478,7 +523,7 @@ impl IntrinsicEstimator for RetinexDecomposer {
             s.max(p[0].max(p[1]).max(p[2])).max(MIN_SHADING)
         });
         let albedo = clean.zip_map(&shading, |p, s| p.map(|v| (v / s).clamp(0.0, 1.0)));
-        Ok(Intrinsic { albedo, shading })
+        Ok(Intrinsic::grey(albedo, shading))
     }
 }
 

@@ -9,6 +9,11 @@
 //! active, `l_z = 0`, `c = 0`, both) and the feasible solution of least cost is
 //! the optimum (the problem is a convex QP; its minimiser is the unconstrained
 //! minimiser of the face it lies on). No iterative optimiser is involved.
+//!
+//! Each term has a colour (DESIGN §1): `S = col_l max(n . l, 0) + col_c c`
+//! per channel, the colours of unit luminance so that `l` and `c` keep their
+//! meaning in luminance. [`fit_light_colors`] estimates them from a
+//! background's RGB shading once the direction is fitted on its luminance.
 
 // Small dense matrix code reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
@@ -19,6 +24,13 @@ use rayon::prelude::*;
 use crate::buffer::{Normals, Plane, Rgb};
 use crate::error::{Error, Result};
 
+/// White: the paper's colourless light.
+pub const WHITE: [f32; 3] = [1.0; 3];
+
+fn white() -> [f32; 3] {
+    WHITE
+}
+
 /// A directional light plus ambient, in camera space (x right, y up, z toward the viewer).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Light {
@@ -26,26 +38,93 @@ pub struct Light {
     pub direction: Vec3,
     /// Ambient term `c >= 0`, in shading units.
     pub ambient: f32,
+    /// Linear RGB colour of the directional term (white by default).
+    #[serde(default = "white")]
+    pub color: [f32; 3],
+    /// Linear RGB colour of the ambient term (white by default).
+    #[serde(default = "white")]
+    pub ambient_color: [f32; 3],
 }
 
 impl Default for Light {
-    /// A frontal, slightly raised light of strength 0.8 with ambient 0.2.
+    /// A white frontal, slightly raised light of strength 0.8 with ambient 0.2.
+    fn default() -> Self {
+        Self::new(Vec3::new(0.0, 0.3, 1.0), 0.8, 0.2)
+    }
+}
+
+/// The colours of the two light terms (linear RGB; white is the paper's model).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightColors {
+    pub direct: [f32; 3],
+    pub ambient: [f32; 3],
+}
+
+impl Default for LightColors {
     fn default() -> Self {
         Self {
-            direction: Vec3::new(0.0, 0.3, 1.0).normalize() * 0.8,
-            ambient: 0.2,
+            direct: WHITE,
+            ambient: WHITE,
         }
     }
 }
 
+/// Per-channel factor that turns grey shading `d + c` into coloured shading
+/// `direct * d + ambient * c`: `(direct_k d + ambient_k c) / (d + c)`, 1
+/// where `d + c = 0`. `d = max(n . l, 0)` is the directional share.
+#[inline]
+#[must_use]
+pub fn tint(colors: LightColors, d: f32, c: f32) -> [f32; 3] {
+    let s = d + c;
+    if s <= 1e-8 || !s.is_finite() {
+        return WHITE;
+    }
+    [0, 1, 2].map(|k| (colors.direct[k] * d + colors.ambient[k] * c) / s)
+}
+
 impl Light {
-    /// A light from a direction (normalised here) and a strength.
+    /// A white light from a direction (normalised here) and a strength.
     #[must_use]
     pub fn new(direction: Vec3, strength: f32, ambient: f32) -> Self {
         Self {
             direction: direction.normalize_or(Vec3::Z) * strength.max(0.0),
             ambient: ambient.max(0.0),
+            color: WHITE,
+            ambient_color: WHITE,
         }
+    }
+
+    /// The same light with other colours.
+    #[must_use]
+    pub fn with_colors(mut self, colors: LightColors) -> Self {
+        self.color = colors.direct;
+        self.ambient_color = colors.ambient;
+        self
+    }
+
+    /// The colours of its two terms.
+    #[must_use]
+    pub fn colors(&self) -> LightColors {
+        LightColors {
+            direct: self.color,
+            ambient: self.ambient_color,
+        }
+    }
+
+    /// Whether both terms are white (the shading is then one channel).
+    #[must_use]
+    pub fn is_white(&self) -> bool {
+        self.colors() == LightColors::default()
+    }
+
+    /// The colour factor of the shading at a surface of normal `n` ([`tint`]).
+    #[inline]
+    #[must_use]
+    pub fn tint_at(&self, n: Vec3) -> [f32; 3] {
+        if self.is_white() {
+            return WHITE;
+        }
+        tint(self.colors(), n.dot(self.direction).max(0.0), self.ambient)
     }
 
     /// Directional strength `|l|`.
@@ -60,7 +139,8 @@ impl Light {
         self.direction.normalize_or(Vec3::Z)
     }
 
-    /// The `--light-json` record: `{"direction":[x,y,z], "strength":s, "ambient":c}`.
+    /// The `--light-json` record: `{"direction":[x,y,z], "strength":s,
+    /// "ambient":c, "color":[r,g,b], "ambient_color":[r,g,b]}`.
     #[must_use]
     pub fn to_json(&self) -> LightJson {
         let d = self.unit_direction();
@@ -68,16 +148,75 @@ impl Light {
             direction: [d.x, d.y, d.z],
             strength: self.strength(),
             ambient: self.ambient,
+            color: self.color,
+            ambient_color: self.ambient_color,
         }
     }
 }
 
-/// Serialised form of a [`Light`] (DESIGN §5).
+/// Serialised form of a [`Light`] (DESIGN §1 and §5). The colours are
+/// linear RGB of unit luminance when estimated; a record without them
+/// (written before they existed) reads as white.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LightJson {
     pub direction: [f32; 3],
     pub strength: f32,
     pub ambient: f32,
+    #[serde(default = "white")]
+    pub color: [f32; 3],
+    #[serde(default = "white")]
+    pub ambient_color: [f32; 3],
+}
+
+/// Largest strength or ambient a light record may hold (shading units; a
+/// photo's are around 1).
+pub const MAX_LEVEL: f32 = 1e6;
+
+impl LightJson {
+    /// Reads a light record (`--light-from`; the `light.json` relight
+    /// writes) into a [`Light`]: every value finite, the direction not zero,
+    /// strength and ambient >= 0, colours >= 0 and not black (scaled to unit
+    /// luminance). Missing colours are white.
+    pub fn parse(text: &str) -> Result<Light> {
+        let j: LightJson =
+            serde_json::from_str(text).map_err(|e| Error::Invalid(format!("light record: {e}")))?;
+        let mut all = j
+            .direction
+            .iter()
+            .chain(&j.color)
+            .chain(&j.ambient_color)
+            .chain([&j.strength, &j.ambient]);
+        if !all.all(|v| v.is_finite()) {
+            return Err(Error::Invalid("light record: a value is not finite".into()));
+        }
+        let d = Vec3::from_array(j.direction);
+        let len = d.length();
+        if !len.is_finite() || len < 1e-6 {
+            return Err(Error::Invalid(
+                "light record: the direction is zero or out of range".into(),
+            ));
+        }
+        if !(0.0..=MAX_LEVEL).contains(&j.strength) || !(0.0..=MAX_LEVEL).contains(&j.ambient) {
+            return Err(Error::Invalid(format!(
+                "light record: strength and ambient must be in 0..={MAX_LEVEL}"
+            )));
+        }
+        let unit = |c: [f32; 3], what: &str| -> Result<[f32; 3]> {
+            let l = crate::color::luminance(c);
+            if c.iter().any(|&v| v < 0.0) || l <= 1e-6 || !l.is_finite() {
+                return Err(Error::Invalid(format!(
+                    "light record: {what} must be >= 0 and not black"
+                )));
+            }
+            Ok(c.map(|v| v / l))
+        };
+        Ok(
+            Light::new(d, j.strength, j.ambient).with_colors(LightColors {
+                direct: unit(j.color, "color")?,
+                ambient: unit(j.ambient_color, "ambient_color")?,
+            }),
+        )
+    }
 }
 
 /// Where the light the object is relit under came from. The re-shading
@@ -216,12 +355,112 @@ pub fn fit_light(shading: &Plane, normals: &Normals, weight: &Plane) -> Result<L
     let light = Light {
         direction: Vec3::new(theta[0] as f32, theta[1] as f32, theta[2] as f32),
         ambient: theta[3] as f32,
+        color: WHITE,
+        ambient_color: WHITE,
     };
     Ok(LightFit {
         light,
         valid_pixels: count,
         rms: (cost.max(0.0) / wsum).sqrt() as f32,
     })
+}
+
+/// Most a fitted colour channel may differ from the luminance, either way:
+/// a fit on a few pixels must not invent a neon light.
+pub const MAX_COLOR_GAIN: f32 = 3.0;
+
+/// Estimates the colours of `light`'s two terms from a background's RGB
+/// shading (`shading` its luminance, `tint` its colour per pixel, RGB
+/// shading = `shading * tint`) over pixels with `weight > 0`, `light`
+/// already fitted on the luminance. Per channel `k`, least squares of
+/// `S_k ~ a_k max(n . l, 0) + b_k c`, with a weak ridge (0.5% of the data's
+/// weight) toward the shading's mean colour, so a term the pixels barely
+/// see (no ambient, or a light that reaches few pixels) takes the mean
+/// colour. Each colour is then scaled to unit luminance and its channels
+/// bounded to `1/MAX_COLOR_GAIN ..= MAX_COLOR_GAIN` (then renormalised). White when the sizes
+/// differ or too few pixels qualify.
+#[must_use]
+pub fn fit_light_colors(
+    shading: &Plane,
+    tint: &Rgb,
+    normals: &Normals,
+    weight: &Plane,
+    light: &Light,
+) -> LightColors {
+    let size = (shading.width, shading.height);
+    if size != (tint.width, tint.height)
+        || size != (normals.width, normals.height)
+        || size != (weight.width, weight.height)
+    {
+        return LightColors::default();
+    }
+    let c = f64::from(light.ambient);
+    // Normal equations of the two-term fit, shared by the channels.
+    let (mut dd, mut dc, mut cc) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut ds, mut cs, mut sum_s) = ([0.0f64; 3], [0.0f64; 3], [0.0f64; 3]);
+    let (mut sum_l, mut count) = (0.0f64, 0usize);
+    for i in 0..shading.data.len() {
+        let (w, l, t, n) = (
+            weight.data[i],
+            shading.data[i],
+            tint.data[i],
+            normals.data[i],
+        );
+        if w <= 0.0 || !l.is_finite() || !n.is_finite() || t.iter().any(|v| !v.is_finite()) {
+            continue;
+        }
+        let (w, l) = (f64::from(w), f64::from(l));
+        let d = f64::from(n.dot(light.direction).max(0.0));
+        dd += w * d * d;
+        dc += w * d * c;
+        cc += w * c * c;
+        for k in 0..3 {
+            let s = l * f64::from(t[k]);
+            ds[k] += w * d * s;
+            cs[k] += w * c * s;
+            sum_s[k] += w * s;
+        }
+        sum_l += w * l;
+        count += 1;
+    }
+    if count < MIN_FIT_PIXELS || sum_l <= 1e-12 {
+        return LightColors::default();
+    }
+    let mean = sum_s.map(|v| v / sum_l);
+    let lambda = 0.005 * (dd + cc) / 2.0 + 1e-12;
+    let (a11, a12, a22) = (dd + lambda, dc, cc + lambda);
+    let det = a11 * a22 - a12 * a12;
+    let (mut direct, mut ambient) = ([0.0f32; 3], [0.0f32; 3]);
+    for k in 0..3 {
+        let (b1, b2) = (ds[k] + lambda * mean[k], cs[k] + lambda * mean[k]);
+        let (x, y) = if det.abs() > 1e-18 {
+            ((a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det)
+        } else {
+            (mean[k], mean[k])
+        };
+        direct[k] = x as f32;
+        ambient[k] = y as f32;
+    }
+    LightColors {
+        direct: unit_color(direct, mean),
+        ambient: unit_color(ambient, mean),
+    }
+}
+
+/// `rgb` scaled to unit luminance, channels bounded by [`MAX_COLOR_GAIN`];
+/// `fallback` (treated the same way) when `rgb` has no positive luminance.
+fn unit_color(rgb: [f32; 3], fallback: [f64; 3]) -> [f32; 3] {
+    let norm = |v: [f32; 3]| {
+        let l = crate::color::luminance(v);
+        (l > 1e-6 && l.is_finite()).then(|| v.map(|x| x / l))
+    };
+    let bound = |v: [f32; 3]| v.map(|x| x.clamp(1.0 / MAX_COLOR_GAIN, MAX_COLOR_GAIN));
+    let fb = fallback.map(|v| v as f32);
+    match norm(rgb.map(|x| x.max(0.0))).or_else(|| norm(fb)) {
+        // Bounding moves the luminance a little: normalise once more.
+        Some(v) => norm(bound(v)).unwrap_or(WHITE),
+        None => WHITE,
+    }
 }
 
 /// `theta^T M theta - 2 b^T theta` (the cost without the constant `sum w s^2`).
@@ -429,5 +668,130 @@ mod tests {
             prop_assert!(fit.light.ambient >= 0.0);
             prop_assert!(fit.light.direction.is_finite() && fit.rms.is_finite());
         }
+    }
+
+    #[test]
+    fn light_colors_come_back_from_coloured_shading() {
+        // A sphere-like spread of normals under a warm sun and a blue sky.
+        let (w, h) = (40, 30);
+        let light = Light::new(Vec3::new(0.5, 0.6, 0.6), 0.9, 0.3);
+        let (sun, sky) = ([1.3, 0.95, 0.6], [0.7, 1.0, 1.5]);
+        let mut normals = Normals::filled(w, h, Vec3::Z);
+        let mut lum = Plane::filled(w, h, 0.0);
+        let mut tint_img = Rgb::filled(w, h, [1.0; 3]);
+        for y in 0..h {
+            for x in 0..w {
+                let n = Vec3::new(x as f32 / w as f32 - 0.5, y as f32 / h as f32 - 0.5, 0.7)
+                    .normalize();
+                let d = n.dot(light.direction).max(0.0);
+                let rgb: [f32; 3] = [0, 1, 2].map(|k| sun[k] * d + sky[k] * light.ambient);
+                let l = crate::color::luminance(rgb);
+                let i = y * w + x;
+                normals.data[i] = n;
+                lum.data[i] = l;
+                tint_img.data[i] = rgb.map(|v| v / l);
+            }
+        }
+        let weight = Plane::filled(w, h, 1.0);
+        let c = fit_light_colors(&lum, &tint_img, &normals, &weight, &light);
+        let unit = |v: [f32; 3]| v.map(|x| x / crate::color::luminance(v));
+        let (es, ek) = (unit(sun), unit(sky));
+        for k in 0..3 {
+            assert!(
+                (c.direct[k] - es[k]).abs() < 0.08,
+                "{:?} vs {es:?}",
+                c.direct
+            );
+            assert!(
+                (c.ambient[k] - ek[k]).abs() < 0.08,
+                "{:?} vs {ek:?}",
+                c.ambient
+            );
+        }
+        // Grey shading gives white; mismatched sizes give white.
+        let grey = Rgb::filled(w, h, [1.0; 3]);
+        let g = fit_light_colors(&lum, &grey, &normals, &weight, &light);
+        assert!(g
+            .direct
+            .iter()
+            .chain(&g.ambient)
+            .all(|v| (v - 1.0).abs() < 1e-4));
+        let small = Rgb::filled(2, 2, [1.0; 3]);
+        assert_eq!(
+            fit_light_colors(&lum, &small, &normals, &weight, &light),
+            LightColors::default()
+        );
+    }
+
+    #[test]
+    fn fitted_colors_are_bounded_and_of_unit_luminance() {
+        let n = Normals::filled(8, 8, Vec3::Z);
+        let lum = Plane::filled(8, 8, 1.0);
+        let neon = Rgb::filled(8, 8, [0.0, 1.39, 0.0]);
+        let c = fit_light_colors(
+            &lum,
+            &neon,
+            &n,
+            &Plane::filled(8, 8, 1.0),
+            &Light::default(),
+        );
+        for col in [c.direct, c.ambient] {
+            assert!((crate::color::luminance(col) - 1.0).abs() < 1e-4);
+            // Bounded, then renormalised: near the bound, not past it by much.
+            assert!(
+                col.iter().all(|&v| (0.25..=MAX_COLOR_GAIN).contains(&v)),
+                "{col:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn tint_mixes_the_two_colours_by_share() {
+        let cols = LightColors {
+            direct: [1.0, 0.5, 0.0],
+            ambient: [0.0, 0.5, 1.0],
+        };
+        assert_eq!(tint(cols, 1.0, 0.0), [1.0, 0.5, 0.0]);
+        assert_eq!(tint(cols, 0.0, 1.0), [0.0, 0.5, 1.0]);
+        assert_eq!(tint(cols, 0.0, 0.0), WHITE);
+        assert_eq!(Light::default().tint_at(Vec3::Z), WHITE);
+    }
+
+    #[test]
+    fn light_records_parse_and_bad_ones_are_errors() {
+        let l = Light::default().with_colors(LightColors {
+            direct: [1.2, 0.95, 0.7],
+            ambient: [0.8, 1.0, 1.3],
+        });
+        let text = serde_json::to_string(&l.to_json()).unwrap();
+        let back = LightJson::parse(&text).unwrap();
+        assert!((back.direction - l.direction).length() < 1e-5);
+        assert!((back.ambient - l.ambient).abs() < 1e-6);
+        for bad in [
+            "",
+            "{}",
+            r#"{"direction":[0,0,0],"strength":1,"ambient":0.2}"#,
+            r#"{"direction":[0,1,0],"strength":-1,"ambient":0.2}"#,
+            r#"{"direction":[0,1,0],"strength":1,"ambient":0.2,"color":[0,0,0]}"#,
+            r#"{"direction":[0,1,0],"strength":1,"ambient":0.2,"color":[1,-1,1]}"#,
+            r#"{"direction":[0,1e39,0],"strength":1,"ambient":0.2}"#,
+        ] {
+            assert!(LightJson::parse(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn light_json_without_colours_reads_as_white_and_colours_round_trip() {
+        let j: LightJson =
+            serde_json::from_str(r#"{"direction":[0,1,0],"strength":1,"ambient":0.2}"#).unwrap();
+        assert_eq!((j.color, j.ambient_color), (WHITE, WHITE));
+        let l = Light::default().with_colors(LightColors {
+            direct: [1.2, 0.9, 0.7],
+            ambient: [0.8, 1.0, 1.3],
+        });
+        let back: LightJson =
+            serde_json::from_str(&serde_json::to_string(&l.to_json()).unwrap()).unwrap();
+        assert_eq!(back.color, [1.2, 0.9, 0.7]);
+        assert_eq!(back.ambient_color, [0.8, 1.0, 1.3]);
     }
 }

@@ -17,14 +17,16 @@ use crate::error::{Error, Result};
 use crate::export;
 use crate::harmonize::{apply_edit_image, estimate_edit, AlbedoEdit};
 use crate::intrinsic::{Intrinsic, IntrinsicEstimator, RetinexDecomposer};
-use crate::light::{fit_light, valid_pixels, Light, LightFit, LightOrigin};
+use crate::light::{
+    fit_light, fit_light_colors, valid_pixels, Light, LightColors, LightFit, LightOrigin,
+};
 use crate::normals::{ClassicalNormals, NormalsEstimator};
 use crate::output::{apply_change, change_ratio, ObjectChange};
 use crate::raster::Raster;
 use crate::resample::{fit_within, resize_plane, resize_rgb};
 use crate::reshade::{NoReshade, ReshadeInput, Reshader};
-use crate::shading::lambertian_composite;
-use crate::shadow::{Caster, Ground, LightColors, NoShadow, ShadowLayer, ShadowSettings};
+use crate::shading::{composite_tint, lambertian_composite};
+use crate::shadow::{Caster, Ground, NoShadow, ShadowLayer, ShadowSettings};
 
 /// A method that estimates the object's albedo edit (paper section 3.1)
 /// for [`AlbedoMode::Auto`]. The built-in is [`StatisticsHarmonizer`]; the
@@ -134,8 +136,12 @@ pub struct SceneAnalysis {
     pub valid: Plane,
     /// The fit, or `None` when too few pixels were valid.
     pub fit: Option<LightFit>,
-    /// The fitted light, or [`Light::default`] when the fit failed.
+    /// The fitted light with the estimated colours, or [`Light::default`]
+    /// when the fit failed.
     pub light: Light,
+    /// The light's colours estimated from the background's RGB shading
+    /// ([`scene_light_colors`]; white under the classical decomposition).
+    pub colors: LightColors,
     /// Problems that did not stop the analysis, for the user.
     pub warnings: Vec<String>,
 }
@@ -195,6 +201,8 @@ pub fn analyse_scene_steps<E: From<Error>>(
             (None, Light::default())
         }
     };
+    let colors = scene_light_colors(&intrinsic, &normals, &valid, &light);
+    let light = light.with_colors(colors);
     Ok(SceneAnalysis {
         image,
         intrinsic,
@@ -202,8 +210,34 @@ pub fn analyse_scene_steps<E: From<Error>>(
         valid,
         fit,
         light,
+        colors,
         warnings,
     })
+}
+
+/// The colours of a decomposed scene's `light` from its RGB shading
+/// ([`fit_light_colors`]); white when the decomposition has no colour.
+///
+/// Applied by default (`--light-color white` turns them off). Measured on
+/// the held-out "select" renders, the shipped intrinsic network's colours
+/// are no closer to the true light colours than white (median 11.5° vs
+/// 11.6° for the directional term, 10.7° vs 9.9° ambient, under strongly
+/// coloured lights) and cost the object 0.17 dB of PSNR; but on the shared
+/// photographs white light leaves objects cold in warm scenes (the sunlit
+/// `cone_chair`: the chair turns blue-grey), now that the albedo edit no
+/// longer pulls the object's colour toward its surroundings, and the
+/// estimate there is the sun's warm colour.
+#[must_use]
+pub fn scene_light_colors(
+    intrinsic: &Intrinsic,
+    normals: &Normals,
+    valid: &Plane,
+    light: &Light,
+) -> LightColors {
+    match &intrinsic.tint {
+        Some(tint) => fit_light_colors(&intrinsic.shading, tint, normals, valid, light),
+        None => LightColors::default(),
+    }
 }
 
 /// The object's working crop and its mid-level layers.
@@ -345,40 +379,106 @@ pub fn relight(
         origin,
     };
     let refined = stages.reshader.reshade(&input)?;
-    if (refined.width, refined.height) != (lambertian.width, lambertian.height) {
-        return Err(Error::Reshade(format!(
-            "{} returned {}x{} for a {}x{} input",
-            stages.reshader.name(),
-            refined.width,
-            refined.height,
-            lambertian.width,
-            lambertian.height
-        )));
-    }
-    if refined.data.iter().any(|v| !v.is_finite()) {
-        return Err(Error::Reshade(format!(
-            "{} produced NaN or infinite shading",
-            stages.reshader.name()
-        )));
-    }
+    check_refined(stages.reshader.name(), &refined, &lambertian)?;
     let edit = match albedo {
-        AlbedoMode::Auto { strength } => stages.albedo.estimate(a, &object.mask, strength)?,
+        AlbedoMode::Auto { strength } => {
+            auto_albedo_edit(stages.albedo.as_ref(), object, strength)?
+        }
         AlbedoMode::Manual(e) => e,
         AlbedoMode::Off => AlbedoEdit::default(),
     };
     let edited = apply_edit_image(a, &edit);
     let harmonized = blend_rgb(&edited, a, &object.mask);
-    let result = recombine(&harmonized, &refined);
-    // The decomposition satisfies A * S == I, so the old value is the crop itself.
-    let ratio = change_ratio(&recombine(&edited, &refined), &object.image);
-    Ok(Relit {
+    Ok(recombine_relit(
+        object, light, lambertian, refined, edit, &edited, harmonized,
+    ))
+}
+
+/// Checks a re-shader's output against its Lambertian input: same size, finite.
+pub fn check_refined(name: &str, refined: &Plane, lambertian: &Plane) -> Result<()> {
+    if (refined.width, refined.height) != (lambertian.width, lambertian.height) {
+        return Err(Error::Reshade(format!(
+            "{name} returned {}x{} for a {}x{} input",
+            refined.width, refined.height, lambertian.width, lambertian.height
+        )));
+    }
+    if refined.data.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Reshade(format!(
+            "{name} produced NaN or infinite shading"
+        )));
+    }
+    Ok(())
+}
+
+/// The automatic albedo edit of an analysed object: `harmonizer`'s estimate,
+/// moved `strength` of the way. When the decomposition put the light's
+/// colour in the shading (it has a tint: the learned intrinsic network), the
+/// albedo's colour is the object's own, so the edit keeps it: white balance
+/// and saturation stay neutral and only the exposure and the tone curve
+/// follow the surroundings (what differs between two cameras' albedos).
+/// With grey shading (the classical Retinex) the source light's colour is
+/// still in the albedo, and the whole estimate applies.
+pub fn auto_albedo_edit(
+    harmonizer: &dyn AlbedoHarmonizer,
+    object: &ObjectAnalysis,
+    strength: f32,
+) -> Result<AlbedoEdit> {
+    let e = harmonizer.estimate(&object.intrinsic.albedo, &object.mask, strength)?;
+    Ok(if object.intrinsic.tint.is_some() {
+        AlbedoEdit {
+            white_balance: [1.0; 3],
+            saturation: 1.0,
+            ..e
+        }
+    } else {
+        e
+    })
+}
+
+/// Recombines a relit object (the last step of [`relight`], shared with the
+/// editor's export): the result is `A^h * refined * colour`, the colour
+/// being the light's under the object ([`Light::tint_at`]) and the crop's
+/// own shading colour around it ([`composite_tint`]); the change the
+/// full-resolution output applies is `edit(A) * refined * light colour / I`
+/// (the decomposition satisfies `A * S == I`, so the old value is the crop).
+#[must_use]
+pub fn recombine_relit(
+    object: &ObjectAnalysis,
+    light: &Light,
+    lambertian: Plane,
+    refined: Plane,
+    edit: AlbedoEdit,
+    edited: &Rgb,
+    harmonized: Rgb,
+) -> Relit {
+    use rayon::prelude::*;
+    let (w, h) = (object.mask.width, object.mask.height);
+    let mut result = Rgb::filled(w, h, [0.0; 3]);
+    let mut new_object = result.clone();
+    result
+        .data
+        .par_iter_mut()
+        .zip(new_object.data.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (r, o))| {
+            let t = light.tint_at(object.normals.data[i]);
+            let c = composite_tint(object.mask.data[i], t, object.intrinsic.tint_at(i));
+            let s = refined.data[i];
+            let (hc, e) = (harmonized.data[i], edited.data[i]);
+            for k in 0..3 {
+                r[k] = hc[k] * s * c[k];
+                o[k] = e[k] * s * t[k];
+            }
+        });
+    let ratio = change_ratio(&new_object, &object.image);
+    Relit {
         lambertian,
         refined,
         edit,
         albedo: harmonized,
         result,
         ratio,
-    })
+    }
 }
 
 /// Writes the relit object, and its shadow if any, into a copy of the
@@ -489,6 +589,7 @@ pub fn match_light_scale(light: &Light, object: &ObjectAnalysis) -> Light {
     Light {
         direction: light.direction * k,
         ambient: light.ambient * k,
+        ..*light
     }
 }
 
@@ -501,6 +602,10 @@ pub struct LightOverride {
     pub strength: Option<f32>,
     /// The ambient term.
     pub ambient: Option<f32>,
+    /// The directional term's colour (linear RGB, scaled to unit luminance).
+    pub color: Option<[f32; 3]>,
+    /// The ambient term's colour (linear RGB, scaled to unit luminance).
+    pub ambient_color: Option<[f32; 3]>,
     /// Where the shadow of the object's top should fall, from its foot, in
     /// units of the object's height (image x right, y down): sets the
     /// light's direction as the editor's shadow tool does (`--shadow-tip`).
@@ -508,8 +613,10 @@ pub struct LightOverride {
 }
 
 impl LightOverride {
-    /// Where a light with these overrides comes from: any override makes it
-    /// the user's ([`LightOrigin::Set`]; the network then keeps its level).
+    /// Where a light with these overrides comes from: any override of the
+    /// direction, strength or ambient makes it the user's
+    /// ([`LightOrigin::Set`]; the network then keeps its level). A colour
+    /// alone does not: the network sees the shading's luminance only.
     #[must_use]
     pub fn origin(&self) -> LightOrigin {
         if self.direction.is_none()
@@ -534,6 +641,21 @@ impl LightOverride {
         }
         if let Some(c) = self.ambient {
             light.ambient = c.max(0.0);
+        }
+        let unit = |c: [f32; 3]| {
+            let c = c.map(|v| if v.is_finite() { v.max(0.0) } else { 0.0 });
+            let l = crate::color::luminance(c);
+            if l > 1e-6 {
+                c.map(|v| v / l)
+            } else {
+                crate::light::WHITE
+            }
+        };
+        if let Some(c) = self.color {
+            light.color = unit(c);
+        }
+        if let Some(c) = self.ambient_color {
+            light.ambient_color = unit(c);
         }
         light
     }
@@ -560,7 +682,7 @@ pub fn light_from_shadow_tip(
     let d = Vec3::new(d.x, d.y, d.z.max(0.0)).normalize_or(Vec3::Y);
     Ok(Light {
         direction: d * light.strength(),
-        ambient: light.ambient,
+        ..*light
     })
 }
 
@@ -602,8 +724,7 @@ pub fn harmonize(
     }
     let light_origin = light_override.origin();
     let relit = relight(stages, &object, &light, light_origin, albedo)?;
-    let (shadow, shadow_skipped) =
-        cast_shadow(&scene, &object, size, &light, LightColors::default(), opts);
+    let (shadow, shadow_skipped) = cast_shadow(&scene, &object, size, &light, light.colors(), opts);
     let composite = render_full(
         composite,
         mask,
@@ -626,11 +747,12 @@ pub fn harmonize(
 
 /// The files [`Harmonization::write_layers`] writes, so front ends can check
 /// them against inputs and outputs before any work.
-pub const LAYER_FILES: [&str; 25] = [
+pub const LAYER_FILES: [&str; 27] = [
     "albedo.png",
     "albedo.exr",
     "shading.png",
     "shading.exr",
+    "shading_rgb.exr",
     "normals.png",
     "depth.png",
     "mask.png",
@@ -645,6 +767,7 @@ pub const LAYER_FILES: [&str; 25] = [
     "bg_albedo.exr",
     "bg_shading.png",
     "bg_shading.exr",
+    "bg_shading_rgb.exr",
     "bg_normals.png",
     "bg_valid.png",
     "shadow.png",
@@ -700,6 +823,7 @@ impl Harmonization {
         export::save_exr_rgb(&o.intrinsic.albedo, &dir.join("albedo.exr"))?;
         export::save_gray16(&o.intrinsic.shading, &dir.join("shading.png"), true)?;
         export::save_exr_gray(&o.intrinsic.shading, &dir.join("shading.exr"))?;
+        export::save_exr_rgb(&o.intrinsic.shading_rgb(), &dir.join("shading_rgb.exr"))?;
         export::save_normals16(&o.normals, &dir.join("normals.png"))?;
         export::save_gray16(&o.depth, &dir.join("depth.png"), false)?;
         export::save_gray16(&o.mask, &dir.join("mask.png"), false)?;
@@ -714,6 +838,7 @@ impl Harmonization {
         export::save_exr_rgb(&s.intrinsic.albedo, &dir.join("bg_albedo.exr"))?;
         export::save_gray16(&s.intrinsic.shading, &dir.join("bg_shading.png"), true)?;
         export::save_exr_gray(&s.intrinsic.shading, &dir.join("bg_shading.exr"))?;
+        export::save_exr_rgb(&s.intrinsic.shading_rgb(), &dir.join("bg_shading_rgb.exr"))?;
         export::save_normals16(&s.normals, &dir.join("bg_normals.png"))?;
         export::save_gray16(&s.valid, &dir.join("bg_valid.png"), false)?;
         let (cw, ch) = (self.composite.width(), self.composite.height());
@@ -785,7 +910,7 @@ mod tests {
             },
             image,
             mask: mask.clone(),
-            intrinsic: Intrinsic { albedo, shading },
+            intrinsic: Intrinsic::grey(albedo, shading),
             normals,
             depth: Plane::filled(w, h, 0.5),
         };
@@ -807,7 +932,7 @@ mod tests {
             direction: None,
             strength: Some(0.5),
             ambient: Some(0.1),
-            shadow_tip: None,
+            ..Default::default()
         };
         let l = o.apply(est);
         assert!((l.strength() - 0.5).abs() < 1e-6);
@@ -830,6 +955,127 @@ mod tests {
         };
         assert_eq!(ambient_only.origin(), LightOrigin::Set);
         assert_eq!(LightOverride::default().origin(), LightOrigin::Estimated);
+        // Colours are scaled to unit luminance and leave the origin estimated.
+        let warm = LightOverride {
+            color: Some([2.0, 1.0, 0.5]),
+            ambient_color: Some([0.0, 0.0, 0.0]),
+            ..Default::default()
+        };
+        let l = warm.apply(est);
+        assert!((crate::color::luminance(l.color) - 1.0).abs() < 1e-5);
+        assert!(l.color[0] > l.color[1] && l.color[1] > l.color[2]);
+        assert_eq!(
+            l.ambient_color,
+            crate::light::WHITE,
+            "black is no colour: white"
+        );
+        assert_eq!(l.direction, est.direction);
+        assert_eq!(warm.origin(), LightOrigin::Estimated);
+    }
+
+    #[test]
+    fn a_coloured_light_tints_the_object_and_leaves_its_surroundings() {
+        let (w, h) = (24, 16);
+        let mut mask = Plane::filled(w, h, 0.0);
+        for y in 4..12 {
+            for x in 6..18 {
+                mask.set(x, y, 1.0);
+            }
+        }
+        let image = Rgb::filled(w, h, [0.3, 0.3, 0.3]);
+        let object = ObjectAnalysis {
+            rect: Rect {
+                x: 0,
+                y: 0,
+                width: w,
+                height: h,
+            },
+            image: image.clone(),
+            mask: mask.clone(),
+            intrinsic: Intrinsic::grey(Rgb::filled(w, h, [0.5; 3]), Plane::filled(w, h, 0.6)),
+            normals: Normals::filled(w, h, Vec3::Z),
+            depth: Plane::filled(w, h, 0.5),
+        };
+        let c = [1.4, 0.9, 0.6];
+        let c = c.map(|v| v / crate::color::luminance(c));
+        let warm = Light::new(Vec3::Z, 0.5, 0.1).with_colors(LightColors {
+            direct: c,
+            ambient: c,
+        });
+        let r = relight(
+            &Stages::default(),
+            &object,
+            &warm,
+            LightOrigin::Set,
+            AlbedoMode::Off,
+        )
+        .unwrap();
+        let inside = r.result.get(10, 8);
+        let outside = r.result.get(1, 1);
+        assert!(inside[0] > inside[1] && inside[1] > inside[2], "{inside:?}");
+        assert!(
+            outside.iter().all(|&v| (v - 0.3).abs() < 1e-5),
+            "{outside:?}"
+        );
+        let white = relight(
+            &Stages::default(),
+            &object,
+            &Light::new(Vec3::Z, 0.5, 0.1),
+            LightOrigin::Set,
+            AlbedoMode::Off,
+        )
+        .unwrap();
+        let g = white.result.get(10, 8);
+        assert!((g[0] - g[2]).abs() < 1e-6);
+        // Same luminance either way (the colours have unit luminance).
+        let lum = crate::color::luminance;
+        assert!((lum(inside) - lum(g)).abs() < 1e-4);
+    }
+
+    #[test]
+    fn with_rgb_shading_the_auto_albedo_edit_keeps_the_colour() {
+        let (w, h) = (24, 16);
+        let mut mask = Plane::filled(w, h, 0.0);
+        for y in 4..12 {
+            for x in 6..18 {
+                mask.set(x, y, 1.0);
+            }
+        }
+        // A red object in a blue room: the classical case moves its colour.
+        let albedo = Rgb::from_vec(
+            w,
+            h,
+            (0..w * h)
+                .map(|i| {
+                    if mask.data[i] > 0.0 {
+                        [0.7, 0.2, 0.2]
+                    } else {
+                        [0.2, 0.3, 0.7]
+                    }
+                })
+                .collect(),
+        )
+        .unwrap();
+        let mut object = ObjectAnalysis {
+            rect: Rect {
+                x: 0,
+                y: 0,
+                width: w,
+                height: h,
+            },
+            image: albedo.clone(),
+            mask,
+            intrinsic: Intrinsic::grey(albedo, Plane::filled(w, h, 1.0)),
+            normals: Normals::filled(w, h, Vec3::Z),
+            depth: Plane::filled(w, h, 0.5),
+        };
+        let grey = auto_albedo_edit(&StatisticsHarmonizer, &object, 1.0).unwrap();
+        assert!(grey.white_balance != [1.0; 3], "{grey:?}");
+        object.intrinsic.tint = Some(Rgb::filled(w, h, [1.0; 3]));
+        let rgb = auto_albedo_edit(&StatisticsHarmonizer, &object, 1.0).unwrap();
+        assert_eq!(rgb.white_balance, [1.0; 3]);
+        assert_eq!(rgb.saturation, 1.0);
+        assert_eq!((rgb.exposure, rgb.curve), (grey.exposure, grey.curve));
     }
 
     #[test]
@@ -859,7 +1105,7 @@ mod tests {
                 direction: Some(dir),
                 strength: None,
                 ambient: Some(0.1),
-                shadow_tip: None,
+                ..Default::default()
             };
             harmonize(
                 &stages,
@@ -924,7 +1170,7 @@ mod tests {
             direction: Some(Vec3::new(-0.8, 0.6, 0.2)),
             strength: Some(1.0),
             ambient: Some(0.2),
-            shadow_tip: None,
+            ..Default::default()
         };
         let run = |opts: &Options| {
             harmonize(

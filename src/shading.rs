@@ -36,6 +36,16 @@ pub fn lambertian_composite(
     out
 }
 
+/// The colour of the composite's shading at a pixel of soft mask `a`: the
+/// light's colour under the object (`light`, [`Light::tint_at`]), the
+/// pixel's own shading colour around it (`own`, the decomposition's tint),
+/// blended as paper eq. 3 blends the shading.
+#[inline]
+#[must_use]
+pub fn composite_tint(a: f32, light: [f32; 3], own: [f32; 3]) -> [f32; 3] {
+    [0, 1, 2].map(|k| a * light[k] + (1.0 - a) * own[k])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -45,13 +55,7 @@ mod tests {
     #[test]
     fn facing_away_gets_ambient_only() {
         let n = Normals::from_vec(2, 1, vec![Vec3::Z, -Vec3::Z]).unwrap();
-        let s = lambertian(
-            &n,
-            &Light {
-                direction: Vec3::new(0.0, 0.0, 0.5),
-                ambient: 0.1,
-            },
-        );
+        let s = lambertian(&n, &Light::new(Vec3::Z, 0.5, 0.1));
         assert_eq!(s.data, vec![0.6, 0.1]);
     }
 
@@ -59,7 +63,7 @@ mod tests {
         #[test]
         fn composite_is_convex_blend(a in 0.0f32..=1.0, bg in 0.0f32..4.0, lz in 0.0f32..2.0, c in 0.0f32..1.0) {
             let n = Normals::filled(1, 1, Vec3::Z);
-            let light = Light { direction: Vec3::new(0.0, 0.0, lz), ambient: c };
+            let light = Light { direction: Vec3::new(0.0, 0.0, lz), ambient: c, ..Light::default() };
             let s = lambertian_composite(&n, &light, &Plane::filled(1, 1, a), &Plane::filled(1, 1, bg));
             let expect = a * (lz + c) + (1.0 - a) * bg;
             prop_assert!((s.data[0] - expect).abs() < 1e-5);

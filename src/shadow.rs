@@ -576,21 +576,7 @@ impl RayBox {
     }
 }
 
-/// The colours of the two light terms (linear RGB; white is the paper's model).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LightColors {
-    pub direct: [f32; 3],
-    pub ambient: [f32; 3],
-}
-
-impl Default for LightColors {
-    fn default() -> Self {
-        Self {
-            direct: [1.0; 3],
-            ambient: [1.0; 3],
-        }
-    }
-}
+pub use crate::light::LightColors;
 
 /// A computed shadow over a region of the composite.
 #[derive(Clone, Debug)]

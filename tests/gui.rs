@@ -577,3 +577,334 @@ fn the_shortcuts_window_and_the_menus_read_the_command_registry() {
         );
     }
 }
+
+/// Environment variable that turns [`autosave_child_session`] on: the folder
+/// it autosaves into and reports through.
+const CHILD_ENV: &str = "RELIGHT_AUTOSAVE_CHILD";
+
+#[test]
+#[ignore = "the child half of a_killed_editor_is_offered_its_session_and_restores_it"]
+fn autosave_child_session() {
+    let Some(dir) = std::env::var_os(CHILD_ENV).map(PathBuf::from) else {
+        return;
+    };
+    let mut h = harness(EditorApp::new(EditorConfig {
+        autosave_path: Some(dir.join("autosave.json")),
+        ..config()
+    }));
+    settle(&mut h);
+    // An edit: the object moved and scaled, the light turned and dimmed.
+    {
+        let app = h.state_mut();
+        app.edit.placement.center[0] += 23.0;
+        app.edit.placement.scale *= 0.8;
+        app.edit.light = app
+            .edit
+            .light
+            .with_direction(glam::Vec3::new(-0.6, 0.5, 0.6));
+        app.edit.light.strength = 1.3;
+    }
+    settle(&mut h);
+    let t0 = Instant::now();
+    while h.state().last_autosaved().map(|p| p.edit) != Some(h.state().edit) {
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+        assert!(t0.elapsed() < Duration::from_secs(60), "never autosaved");
+    }
+    let edit = serde_json::to_string(&h.state().edit).unwrap();
+    std::fs::write(dir.join("expected.json.tmp"), edit).unwrap();
+    std::fs::rename(dir.join("expected.json.tmp"), dir.join("expected.json")).unwrap();
+    // Mid-session until killed.
+    loop {
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_killed_editor_is_offered_its_session_and_restores_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "autosave_child_session",
+            "--ignored",
+            "--test-threads=1",
+        ])
+        .env(CHILD_ENV, dir.path())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let expected = dir.path().join("expected.json");
+    let t0 = Instant::now();
+    while !expected.exists() {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the child editor exited before it autosaved: {status}");
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(300),
+            "the child editor never autosaved"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let expected: relight::gui::edit::Edit =
+        serde_json::from_str(&std::fs::read_to_string(&expected).unwrap()).unwrap();
+
+    // The next start offers the session; restoring it brings the edit back.
+    let autosave = dir.path().join("autosave.json");
+    let next = || {
+        harness(EditorApp::new(EditorConfig {
+            autosave_path: Some(autosave.clone()),
+            ..config()
+        }))
+    };
+    let mut h = next();
+    settle(&mut h);
+    assert!(h.state().recovery_offer().is_some(), "no recovery offered");
+    assert_ne!(h.state().edit, expected);
+    h.get_by_label("Restore").click();
+    settle(&mut h);
+    assert!(h.state().recovery_offer().is_none());
+    assert!(h.state().is_ready(), "{:?}", h.state().errors());
+    assert_eq!(h.state().edit.placement, expected.placement);
+    assert_eq!(h.state().edit.light, expected.light);
+    // A clean quit leaves nothing to offer.
+    h.state_mut().quit();
+    let mut h = next();
+    settle(&mut h);
+    assert!(h.state().recovery_offer().is_none());
+    // A corrupt autosave is one line in the status bar, and the editor works.
+    std::fs::write(&autosave, "{\"version\": 1, \"saved_at\": ").unwrap();
+    let mut h = next();
+    settle(&mut h);
+    assert!(h.state().is_ready());
+    assert!(h.state().recovery_offer().is_none());
+    assert!(
+        !autosave.exists(),
+        "set aside, and nothing saved before an edit"
+    );
+    let aside = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .contains(".bad-")
+        })
+        .count();
+    assert_eq!(aside, 1);
+    // Discard removes it.
+    h.state_mut().edit.light.ambient = 0.77;
+    settle(&mut h);
+    let t0 = Instant::now();
+    while !autosave.exists() {
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+        assert!(t0.elapsed() < Duration::from_secs(30), "never autosaved");
+    }
+    drop(h);
+    let mut h = next();
+    settle(&mut h);
+    assert!(h.state().recovery_offer().is_some());
+    h.get_by_label("Discard").click();
+    h.step();
+    assert!(h.state().recovery_offer().is_none());
+    assert!(!autosave.exists());
+}
+
+/// Resident memory of this process, bytes (Linux; `None` elsewhere).
+fn resident_bytes() -> Option<u64> {
+    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
+    let pages: u64 = statm.split_whitespace().nth(1)?.parse().ok()?;
+    Some(pages * 4096)
+}
+
+/// Writes a 480x320 background and a 160x160 RGBA object (a lit disk) as PNG.
+#[allow(clippy::unwrap_used)]
+fn soak_inputs(dir: &Path, shade: u8) -> (PathBuf, PathBuf) {
+    let bg = image::RgbImage::from_fn(480, 320, |x, y| {
+        let f = if y > 200 { 0.6 } else { 0.9 };
+        image::Rgb([
+            (f * (120.0 + 0.2 * x as f32)) as u8,
+            (f * f32::from(shade)) as u8,
+            (f * (90.0 + 0.3 * y as f32)) as u8,
+        ])
+    });
+    let fg = image::RgbaImage::from_fn(160, 160, |x, y| {
+        let (dx, dy) = (x as f32 - 80.0, y as f32 - 80.0);
+        let r = (dx * dx + dy * dy).sqrt();
+        let lit = (1.0 - (dx + dy) / 200.0).clamp(0.2, 1.0);
+        let a = ((70.0 - r) * 0.5).clamp(0.0, 1.0);
+        image::Rgba([
+            (220.0 * lit) as u8,
+            (140.0 * lit) as u8,
+            (60.0 * lit) as u8,
+            (255.0 * a) as u8,
+        ])
+    });
+    let (b, f) = (
+        dir.join(format!("bg{shade}.png")),
+        dir.join(format!("fg{shade}.png")),
+    );
+    bg.save(&b).unwrap();
+    fg.save(&f).unwrap();
+    (b, f)
+}
+
+/// A 1,000-edit session: light, sliders, moves and scales, undo/redo, the
+/// network switch, albedo controls, other inputs every 100 edits and an
+/// export every 100. No panic, no error, a bounded history; prints resident
+/// memory after warm-up and at the end (growth <= 10%), the longest UI pass
+/// and the wall time. Slow in debug builds: README "Soak test" gives the
+/// release command.
+#[test]
+#[ignore = "a long soak: cargo test --release --test gui soak -- --ignored --nocapture"]
+fn soak_a_thousand_edits() {
+    use relight::gui::session::{ExportFormat, ExportTarget, Source};
+    let dir = tempfile::tempdir().unwrap();
+    let inputs = [soak_inputs(dir.path(), 140), soak_inputs(dir.path(), 90)];
+    let t_start = Instant::now();
+    let mut h = harness(EditorApp::new(EditorConfig {
+        background: Some(inputs[0].0.clone()),
+        object: Some(inputs[0].1.clone()),
+        ..config()
+    }));
+    settle(&mut h);
+    assert!(h.state().is_ready(), "{:?}", h.state().errors());
+    let (mut longest, mut warm_rss, mut frames) = (Duration::ZERO, None, 0usize);
+    let mut rss_series: Vec<f64> = Vec::new();
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng % 10_000) as f32 / 10_000.0
+    };
+    const EDITS: usize = 1000;
+    for i in 0..EDITS {
+        let r = next();
+        let moves_object = {
+            let app = h.state_mut();
+            match i % 10 {
+                0 | 1 => {
+                    let d = glam::Vec3::new(2.0 * r - 1.0, 0.3 + 0.6 * next(), 0.4 + 0.5 * next());
+                    app.edit.light = app.edit.light.with_direction(d);
+                    false
+                }
+                2 => {
+                    app.edit.light.ambient = 0.05 + 0.6 * r;
+                    false
+                }
+                3 => {
+                    app.edit.light.strength = 0.2 + 1.5 * r;
+                    false
+                }
+                4 => {
+                    app.edit.placement.center[0] += 30.0 * (r - 0.5);
+                    app.edit.placement.center[1] += 20.0 * (next() - 0.5);
+                    true
+                }
+                5 => {
+                    app.edit.placement.scale =
+                        (app.edit.placement.scale * (0.85 + 0.3 * r)).clamp(0.2, 2.0);
+                    true
+                }
+                6 => {
+                    app.undo();
+                    true
+                }
+                7 => {
+                    app.redo();
+                    true
+                }
+                8 => {
+                    app.edit.reshading = !app.edit.reshading;
+                    false
+                }
+                _ => {
+                    app.edit.albedo.exposure = r - 0.5;
+                    app.edit.albedo.saturation = 0.5 + next();
+                    app.edit.albedo.auto = next() > 0.3;
+                    false
+                }
+            }
+        };
+        if i % 100 == 50 {
+            let (bg, fg) = inputs[(i / 100) % 2].clone();
+            let app = h.state_mut();
+            if (i / 100) % 2 == 0 {
+                app.open_background(Source::File {
+                    path: bg,
+                    mask: None,
+                });
+            } else {
+                app.open_object(Source::File {
+                    path: fg,
+                    mask: None,
+                });
+            }
+        }
+        if i % 100 == 99 {
+            let path = dir.path().join(format!("export{i}.png"));
+            h.state_mut().export(ExportTarget::Composite {
+                path: path.clone(),
+                format: ExportFormat::Png8,
+            });
+            settle(&mut h);
+            assert!(path.is_file(), "edit {i}: no export");
+        }
+        // A few frames per edit (a gesture's worth); the placement settles.
+        for _ in 0..3 {
+            let t = Instant::now();
+            h.step();
+            let dt = t.elapsed();
+            frames += 1;
+            if i >= 100 {
+                longest = longest.max(dt);
+            }
+        }
+        if moves_object || i % 100 == 50 {
+            settle(&mut h);
+        }
+        let app = h.state();
+        assert!(app.errors().is_empty(), "edit {i}: {:?}", app.errors());
+        assert!(
+            app.undo_len() <= relight::gui::history::MAX_STEPS,
+            "edit {i}: history {}",
+            app.undo_len()
+        );
+        if i % 100 == 99 {
+            settle(&mut h);
+            let r = resident_bytes();
+            rss_series.push(r.map_or(0.0, |b| b as f64 / 1e6));
+            if i == 99 {
+                warm_rss = r;
+            }
+        }
+    }
+    settle(&mut h);
+    assert!(h.state().is_ready(), "{:?}", h.state().errors());
+    let end_rss = resident_bytes();
+    let wall = t_start.elapsed();
+    let mb = |b: Option<u64>| b.map_or("n/a".to_owned(), |b| format!("{:.1} MB", b as f64 / 1e6));
+    eprintln!(
+        "soak: {EDITS} edits, {frames} frames, wall {:.1} s; resident after warm-up (100 edits) {}, at the end {}; longest UI pass after warm-up {:.1} ms",
+        wall.as_secs_f64(),
+        mb(warm_rss),
+        mb(end_rss),
+        longest.as_secs_f64() * 1e3
+    );
+    eprintln!("soak: resident MB every 100 edits: {rss_series:.1?}");
+    if let (Some(w), Some(e)) = (warm_rss, end_rss) {
+        assert!(
+            e as f64 <= w as f64 * 1.10,
+            "resident memory grew {:.1}% ({} -> {})",
+            (e as f64 / w as f64 - 1.0) * 100.0,
+            mb(warm_rss),
+            mb(end_rss)
+        );
+    }
+}

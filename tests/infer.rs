@@ -432,7 +432,8 @@ fn build_stages_uses_models_and_falls_back_on_bad_ones() {
     assert!(c.slots[1].model_source.is_none());
     for s in &plain.slots {
         let shipped = (s.slot == Slot::Reshade && relight::infer::builtin::RESHADE_BY_DEFAULT)
-            || (s.slot == Slot::Normals && relight::infer::builtin::NORMALS_ONNX.is_some());
+            || (s.slot == Slot::Normals && relight::infer::builtin::NORMALS_ONNX.is_some())
+            || (s.slot == Slot::Intrinsic && relight::infer::builtin::INTRINSIC_ONNX.is_some());
         assert_eq!(s.model_source.is_some(), shipped, "{:?}", s.slot);
     }
 }
@@ -445,4 +446,24 @@ fn runner_handles_sizes_that_are_not_multiples() {
         let out = r.forward(&t).unwrap();
         assert_eq!((out.channels, out.height, out.width), (1, h, w));
     }
+}
+
+/// Models found by fuzzing (`fuzz/`, `onnx_model_tract`) on which tract's
+/// parser panics: loading (and running) them gives an error, never a crash.
+#[test]
+fn fuzzed_models_that_panic_tract_are_errors() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/fuzz");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "onnx") {
+            let bytes = std::fs::read(&p).unwrap();
+            // Before the fix this panicked inside tract-onnx's graph builder.
+            if let Ok(loaded) = relight::infer::tract::TractModel::from_bytes(&bytes) {
+                let _ = loaded.model.run(&vec![0.5; 3 * 32 * 32], &[1, 3, 32, 32]);
+            }
+            n += 1;
+        }
+    }
+    assert!(n >= 3, "fixtures missing in {}", dir.display());
 }

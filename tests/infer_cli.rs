@@ -222,13 +222,20 @@ fn models_lists_slots_contracts_and_benchmarks() {
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
     assert!(out.contains("backend: tract"), "{out}");
-    for slot in ["intrinsic", "depth", "albedo"] {
+    for slot in ["depth", "albedo"] {
         assert!(out.contains(&format!("{slot}: built-in")), "{slot}: {out}");
     }
     assert!(
         out.contains(&format!(
             "normals: model {}",
             relight::infer::builtin::NORMALS_NAME
+        )),
+        "{out}"
+    );
+    assert!(
+        out.contains(&format!(
+            "intrinsic: model {}",
+            relight::infer::builtin::INTRINSIC_NAME
         )),
         "{out}"
     );

@@ -1,10 +1,13 @@
 #!/usr/bin/env python3
-"""Held-out evaluation of the learned normals against the classical estimator, through the app.
+"""Held-out evaluation of the learned layers against the classical estimators, through the app.
 
 Every figure comes from `relight harmonize --layers` (the pipeline a user
-runs), once with `--model normals=classical` and once with the built-in
-(learned) normals; nothing here was used for training or for any choice
-made on the "test" split.
+runs), with `--model normals=classical --model intrinsic=classical`
+("classical"), with `--model intrinsic=classical` ("previous": the previous
+default, learned normals on the classical decomposition) and with the
+built-in learned networks ("learned", today's default);
+nothing here was used for training or for any choice made on the "test"
+split.
 
 Scene sets:
   render  the re-shader's held-out renders (training/data/render, ids 9, 19,
@@ -21,6 +24,13 @@ Per scene and estimator:
   scene normals    median angle over the background layers (bg_normals.png) outside a
                    dilated object mask;
   light            angle between the fitted light direction (light.json) and the true one;
+  albedo si-MSE    the object's albedo (albedo.exr, its crop) and the scene's (bg_albedo.exr)
+                   against the true albedo, one least-squares scale for all three channels
+                   (so a colour cast counts), geometry seen, albedo > 0.03 (layers set);
+  albedo colour    angle (degrees) between the object's mean albedo RGB and the true one: the
+                   colour cast the source light leaves in the albedo (layers set);
+  shading si-MSE   the scene's RGB shading (bg_shading_rgb.exr) against image / true albedo,
+                   one scale, unclipped pixels (layers set);
   composite PSNR   the "x" composite (the object's pixels from comp_b, lit by B, on comp_a)
                    harmonized (shadow off), PSNR inside the object against comp_a, with the
                    estimated light ("est") and with the true light A typed in ("true": in the
@@ -49,6 +59,7 @@ sys.path.insert(0, HERE)
 from prepare import crop_resample, linear_to_srgb, read_exr, relight_bin, scale_k, srgb_to_linear  # noqa: E402
 
 BOXY = {"box", "boxes", "shelf", "table", "chair"}
+ESTIMATORS = ("classical", "previous", "learned")
 
 
 def load_rgb(path):
@@ -92,7 +103,12 @@ def harmonize(bin_, bg, comp, mask, out, layers, normals, light=None, reshade=Tr
     if not reshade:
         cmd += ["--reshade", "none"]
     if normals == "classical":
-        cmd += ["--model", "normals=classical"]
+        cmd += ["--model", "normals=classical", "--model", "intrinsic=classical"]
+    elif normals == "previous":
+        cmd += ["--model", "intrinsic=classical"]
+    else:
+        # Extra flags for the learned run only (choices made on "select").
+        cmd += os.environ.get("RELIGHT_EVAL_EXTRA", "").split()
     if light is not None:
         cmd += ["--light", ",".join(f"{v:.6f}" for v in light["direction_cam"]),
                 "--strength", f"{light['strength']:.6f}", "--ambient", f"{light['ambient']:.6f}"]
@@ -123,6 +139,46 @@ def normal_errors(layers, N, valid, mask):
     return e_obj, e_scene, est, obj
 
 
+def si_mse(est, truth, sel):
+    """Scale-invariant MSE over the selected pixels, one scale for every channel."""
+    e, t = est[sel].astype(np.float64), truth[sel].astype(np.float64)
+    if e.size < 30:
+        return float("nan")
+    k = (e * t).sum() / max((e * e).sum(), 1e-12)
+    return float(((k * e - t) ** 2).mean())
+
+
+def colour_angle(est, truth, sel):
+    a, b = est[sel].reshape(-1, 3).mean(0), truth[sel].reshape(-1, 3).mean(0)
+    return float(np.degrees(np.arccos(np.clip(a @ b / (np.linalg.norm(a) * np.linalg.norm(b) + 1e-12), -1, 1))))
+
+
+def resize_rgb(img, w, h):
+    return np.stack([resize_plane(img[..., c], w, h) for c in range(3)], -1)
+
+
+def intrinsic_errors(layers, A, lin, valid, mask):
+    """Albedo and shading errors of one run's layers against the truth (layers set)."""
+    info = json.load(open(os.path.join(layers, "layers.json")))
+    c = info["crop"]
+    sl = (slice(c["y"], c["y"] + c["height"]), slice(c["x"], c["x"] + c["width"]))
+    oa = read_exr(os.path.join(layers, "albedo.exr"))[..., :3]
+    h, w = oa.shape[:2]
+    ta = resize_rgb(A[sl], w, h)
+    sel = (resize_plane(valid[sl].astype(np.float32), w, h) > 0.999) & (resize_plane(mask[sl], w, h) > 0.99) \
+        & (ta.min(-1) > 0.03)
+    out = {"albedo_obj": si_mse(oa, ta, sel), "albedo_colour": colour_angle(oa, ta, sel)}
+    ba = read_exr(os.path.join(layers, "bg_albedo.exr"))[..., :3]
+    bh, bw = ba.shape[:2]
+    tb = resize_rgb(A, bw, bh)
+    lb = resize_rgb(lin, bw, bh)
+    selb = (resize_plane(valid.astype(np.float32), bw, bh) > 0.999) & (tb.min(-1) > 0.03) & (lb.max(-1) < 0.97)
+    out["albedo_scene"] = si_mse(ba, tb, selb)
+    bs = read_exr(os.path.join(layers, "bg_shading_rgb.exr"))[..., :3]
+    out["shading_scene"] = si_mse(bs, lb / np.maximum(tb, 1e-3), selb)
+    return out
+
+
 def psnr(a, b, sel):
     mse = float(((a - b) ** 2)[sel].mean())
     return 10 * np.log10(1.0 / max(mse, 1e-10))
@@ -144,7 +200,7 @@ def eval_render_scene(bin_, d, tmp, strips):
     truth_dir /= np.linalg.norm(truth_dir)
     row = {"id": meta["id"], "kind": meta["kind"], "set": "render"}
     pics = [comp_a]
-    for est in ("classical", "learned"):
+    for est in ESTIMATORS:
         lay = os.path.join(tmp, f"lay_{est}")
         out = os.path.join(tmp, f"out_{est}.png")
         harmonize(bin_, os.path.join(d, "bg.png"), os.path.join(d, "comp_a.png"), os.path.join(d, "mask.png"),
@@ -203,11 +259,15 @@ def eval_layers_scene(bin_, d, tmp, strips):
     Image.fromarray((mask * 255 + 0.5).astype(np.uint8)).save(mp)
     row = {"id": meta["id"], "kind": meta["kind"], "set": "layers"}
     pics = []
-    for est in ("classical", "learned"):
+    A = z["A"].astype(np.float64)
+    lin_app = srgb_to_linear(load_rgb(cp))
+    for est in ESTIMATORS:
         lay = os.path.join(tmp, f"lay_{est}")
         harmonize(bin_, cp, cp, mp, os.path.join(tmp, "o.png"), lay, est, reshade=False)
         e_obj, e_scene, _, obj = normal_errors(lay, N, valid, mask)
         row[f"obj_{est}"], row[f"scene_{est}"] = e_obj, e_scene
+        for k, v in intrinsic_errors(lay, A, lin_app, valid, mask).items():
+            row[f"{k}_{est}"] = v
         pics.append((obj + 1) / 2)
     if strips:
         info = json.load(open(os.path.join(tmp, "lay_learned", "layers.json")))
@@ -237,12 +297,18 @@ def summarize(rows):
         if not rs:
             continue
         s = {"scenes": len(rs)}
-        for est in ("classical", "learned"):
+        for est in ESTIMATORS:
             s[f"obj_median_{est}"] = med(f"obj_{est}", rs)
             s[f"scene_median_{est}"] = med(f"scene_{est}", rs)
+        rl = [r for r in rs if r["set"] == "layers"]
+        if rl:
+            for est in ESTIMATORS:
+                for k in ("albedo_obj", "albedo_scene", "shading_scene"):
+                    s[f"{k}_mean_{est}"] = mean(f"{k}_{est}", rl)
+                s[f"albedo_colour_median_{est}"] = med(f"albedo_colour_{est}", rl)
         rr = [r for r in rs if r["set"] == "render"]
         if rr:
-            for est in ("classical", "learned"):
+            for est in ESTIMATORS:
                 s[f"light_median_{est}"] = med(f"light_{est}", rr)
                 for mode in ("est", "true", "est_lamb", "true_lamb"):
                     s[f"psnr_{mode}_{est}"] = mean(f"psnr_{mode}_{est}", rr)
@@ -290,12 +356,17 @@ def main():
                 continue
         rows.append(r)
         extra = ""
+        if set_ == "layers":
+            extra = (f"  albedo colour {r['albedo_colour_previous']:5.1f} -> {r['albedo_colour_learned']:5.1f}"
+                     f"  albedo si-MSE obj {r['albedo_obj_previous']:.4f} -> {r['albedo_obj_learned']:.4f}"
+                     f"  scene shading {r['shading_scene_previous']:.4f} -> {r['shading_scene_learned']:.4f}")
         if set_ == "render":
-            extra = (f" light {r['light_classical']:5.1f} -> {r['light_learned']:5.1f}"
-                     f"  psnr est {r['psnr_est_classical']:5.2f} -> {r['psnr_est_learned']:5.2f}"
-                     f"  true {r['psnr_true_classical']:5.2f} -> {r['psnr_true_learned']:5.2f}")
-        print(f"{os.path.basename(d)} {r['kind']:8s} object {r['obj_classical']:5.1f} -> {r['obj_learned']:5.1f}"
-              f"  scene {r['scene_classical']:5.1f} -> {r['scene_learned']:5.1f}{extra}", flush=True)
+            extra = (f" light {r['light_previous']:5.1f} -> {r['light_learned']:5.1f}"
+                     f"  psnr est {r['psnr_est_previous']:5.2f} -> {r['psnr_est_learned']:5.2f}"
+                     f"  true {r['psnr_true_previous']:5.2f} -> {r['psnr_true_learned']:5.2f}")
+        print(f"{os.path.basename(d)} {r['kind']:8s} object {r['obj_previous']:5.1f} -> {r['obj_learned']:5.1f}"
+              f"  scene {r['scene_previous']:5.1f} -> {r['scene_learned']:5.1f}{extra} (previous -> learned)",
+              flush=True)
     if not rows:
         sys.exit("no scenes evaluated")
     summary = {"split": a.split, "set": a.set, **summarize(rows)}

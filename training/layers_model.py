@@ -24,10 +24,12 @@ OUT_CHANNELS = 3
 
 
 class NormalsNet(nn.Module):
-    def __init__(self, widths=(24, 40, 64, 96, 144), dec=(96, 64, 40, 24), head=16):
+    def __init__(self, widths=(24, 40, 64, 96, 144), dec=(96, 64, 40, 24), head=16,
+                 in_channels=IN_CHANNELS, out_channels=OUT_CHANNELS):
         super().__init__()
         w = list(widths)
-        self.enc = nn.ModuleList([nn.Sequential(Down(IN_CHANNELS, w[0]), conv(w[0], w[0]))])
+        self.in_channels, self.out_channels = in_channels, out_channels
+        self.enc = nn.ModuleList([nn.Sequential(Down(in_channels, w[0]), conv(w[0], w[0]))])
         for i in range(1, LEVELS):
             self.enc.append(nn.Sequential(Down(w[i - 1], w[i]), conv(w[i], w[i])))
         self.mid = nn.Sequential(conv(w[-1], w[-1]), conv(w[-1], w[-1]))
@@ -40,11 +42,12 @@ class NormalsNet(nn.Module):
             skip = w[LEVELS - 2 - i]
             self.dec.append(nn.Sequential(conv(prev + skip, dec[i]), conv(dec[i], dec[i])))
             prev = dec[i]
-        self.head = nn.Sequential(conv(prev + IN_CHANNELS, head), nn.Conv2d(head, OUT_CHANNELS, 1))
+        self.head = nn.Sequential(conv(prev + in_channels, head), nn.Conv2d(head, out_channels, 1))
         nn.init.zeros_(self.head[-1].weight)
         nn.init.zeros_(self.head[-1].bias)
 
-    def forward(self, x):
+    def features(self, x):
+        """The U-Net's raw output (the head's last layer, before any bias)."""
         skips = []
         h = x
         for e in self.enc:
@@ -56,5 +59,37 @@ class NormalsNet(nn.Module):
             h = F.interpolate(h, scale_factor=2.0, mode="nearest")
             h = d(torch.cat([h, skips.pop()], 1))
         h = F.interpolate(h, scale_factor=2.0, mode="nearest")
-        n = self.head(torch.cat([h, x], 1))
+        return self.head(torch.cat([h, x], 1))
+
+    def forward(self, x):
+        n = self.features(x)
         return n + torch.tensor([0.0, 0.0, 1.0], dtype=n.dtype).view(1, 3, 1, 1)
+
+
+# Rec. 709 luminance weights: the app's `color::luminance`.
+LUM = (0.2126, 0.7152, 0.0722)
+# The untrained intrinsic net's shading luminance (inverse 1/(1+S) = 2/3).
+S0 = 0.5
+
+
+class IntrinsicNet(NormalsNet):
+    """The learned intrinsic decomposition, with the normals net's body.
+
+    Input [N,3,H,W] sRGB in [0,1] (no mask: the app decomposes scenes and
+    object crops alike). Output [N,4,H,W]: channel 0 the inverse shading
+    luminance 1/(1+L) in (0,1) (the encoding of Careaga and Aksoy's
+    intrinsic nets, extended), channels 1-3 the shading's chromaticity,
+    linear RGB with luminance 1, so RGB shading = L * chroma and the
+    light's colour lands in the shading. Albedo is image / shading (the app
+    computes it, keeping the pipeline's albedo * shading == image exact).
+    """
+
+    def __init__(self, **kw):
+        super().__init__(in_channels=3, out_channels=4, **kw)
+
+    def forward(self, x):
+        h = self.features(x)
+        inv = torch.sigmoid(h[:, :1] + float(torch.log(torch.tensor(1.0 / S0))))
+        e = torch.exp(h[:, 1:4].clamp(-4.0, 4.0))
+        lum = e[:, :1] * LUM[0] + e[:, 1:2] * LUM[1] + e[:, 2:3] * LUM[2]
+        return torch.cat([inv, e / lum], 1)

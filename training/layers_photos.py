@@ -1,15 +1,18 @@
 #!/usr/bin/env python3
-"""Side by side on the shared photographs (../shared/examples): classical | learned normals.
+"""Side by side on the shared photographs (../shared/examples): classical | previous | learned.
 
 No ground truth: these are strips to look at, and the fitted light of each.
-For each estimator (`--model normals=classical`, then the built-in network),
-through the app itself:
+Three rows per photo, through the app itself: "classical" (`--model
+normals=classical --model intrinsic=classical`), "previous" (the previous
+default: learned normals, classical intrinsic) and "learned" (today's
+default: learned normals and the learned intrinsic net with RGB shading):
 
   composites/<name>   `relight harmonize --layers`: the result, the object's
-                      normals, the background's normals;
-  backgrounds/<name>  the background's normals and fitted light (a small
-                      object pasted in, `relight compose --layers`);
-  foregrounds/<name>  the object's normals, pasted onto the classroom photo.
+                      albedo, normals and refined shading, the background's normals;
+  backgrounds/<name>  the background's albedo, normals, shading and fitted light
+                      (a small object pasted in, `relight compose --layers`);
+  foregrounds/<name>  the result, the object's albedo, normals and refined
+                      shading, pasted onto the classroom photo.
 
 Strips go to training/data/photos/ (not committed: the photos are not the
 project's), a summary of the fitted lights to stdout and --json.
@@ -33,7 +36,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from prepare import relight_bin  # noqa: E402
 
-ESTIMATORS = ("classical", "learned")
+ESTIMATORS = ("classical", "previous", "learned")
 
 
 def run(cmd):
@@ -68,7 +71,8 @@ def result_crop(out, layers):
 
 
 def model_flag(est):
-    return ["--model", "normals=classical"] if est == "classical" else []
+    return {"classical": ["--model", "normals=classical", "--model", "intrinsic=classical"],
+            "previous": ["--model", "intrinsic=classical"], "learned": []}[est]
 
 
 def light_of(layers):
@@ -98,7 +102,8 @@ def main():
             run([bin_, "harmonize", "--bg", bg, "--composite", os.path.join(d, "composite.png"),
                  "--mask", os.path.join(d, "mask.png"), "--out", out, "--layers", lay] + model_flag(est))
             result_crop(out, lay)
-            rows.append(strip([tile(os.path.join(lay, "result_crop.png"), h), tile(os.path.join(lay, "normals.png"), h),
+            rows.append(strip([tile(os.path.join(lay, "result_crop.png"), h), tile(os.path.join(lay, "albedo.png"), h),
+                               tile(os.path.join(lay, "normals.png"), h),
                                tile(os.path.join(lay, "refined_shading.png"), h),
                                tile(os.path.join(lay, "bg_normals.png"), h)], h))
             summary[f"composite {name} {est}"] = light_of(lay)
@@ -116,7 +121,8 @@ def main():
             run([bin_, "compose", "--bg", bgp, "--fg", os.path.join(probe, "image.png"),
                  "--mask", os.path.join(probe, "mask.png"), "--scale", "0.01", "--out",
                  os.path.join(a.out, f"b_{name}_{est}.png"), "--layers", lay, "--max-size", "256"] + model_flag(est))
-            rows.append(strip([tile(bgp, h), tile(os.path.join(lay, "bg_normals.png"), h),
+            rows.append(strip([tile(bgp, h), tile(os.path.join(lay, "bg_albedo.png"), h),
+                               tile(os.path.join(lay, "bg_normals.png"), h),
                                tile(os.path.join(lay, "bg_shading.png"), h)], h))
             summary[f"background {name} {est}"] = light_of(lay)
         Image.fromarray(np.concatenate(rows, 0)).save(os.path.join(a.out, f"background_{name}.png"))
@@ -130,13 +136,16 @@ def main():
             run([bin_, "compose", "--bg", classroom, "--fg", os.path.join(fg, "image.png"),
                  "--mask", os.path.join(fg, "mask.png"), "--out", out, "--layers", lay] + model_flag(est))
             result_crop(out, lay)
-            rows.append(strip([tile(os.path.join(lay, "result_crop.png"), h), tile(os.path.join(lay, "normals.png"), h),
+            rows.append(strip([tile(os.path.join(lay, "result_crop.png"), h), tile(os.path.join(lay, "albedo.png"), h),
+                               tile(os.path.join(lay, "normals.png"), h),
                                tile(os.path.join(lay, "refined_shading.png"), h)], h))
         Image.fromarray(np.concatenate(rows, 0)).save(os.path.join(a.out, f"foreground_{name}.png"))
     for k, v in summary.items():
         d = np.array(v["direction"])
+        c, ca = v.get("color", [1, 1, 1]), v.get("ambient_color", [1, 1, 1])
         print(f"{k:40s} direction ({d[0]:+.2f}, {d[1]:+.2f}, {d[2]:+.2f}) strength {v['strength']:.3f} "
-              f"ambient {v['ambient']:.3f}")
+              f"ambient {v['ambient']:.3f} colour ({c[0]:.2f}, {c[1]:.2f}, {c[2]:.2f}) "
+              f"ambient colour ({ca[0]:.2f}, {ca[1]:.2f}, {ca[2]:.2f})")
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(summary, fh, indent=1)

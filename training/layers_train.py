@@ -53,7 +53,8 @@ def load_scenes(root, limit=None):
         z = np.load(os.path.join(d, "truth.npz"))
         kind = json.load(open(os.path.join(d, "meta.json")))["kind"]
         scenes.append({
-            "img": [z["img_a"], z["img_b"]], "N": z["N"], "valid": z["valid"], "mask": z["mask"], "kind": kind,
+            "img": [z["img_a"], z["img_b"]], "N": z["N"], "A": z["A"], "valid": z["valid"], "mask": z["mask"],
+            "kind": kind,
         })
     return scenes
 
@@ -63,8 +64,11 @@ def srgb(x):
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
 
 
-def camera(rng, lin):
-    """A random camera pipeline: linear HDR [H,W,3] -> sRGB-like [H,W,3] in [0,1]."""
+def camera(rng, lin, clean=False):
+    """A random camera pipeline: linear HDR [H,W,3] -> sRGB-like [H,W,3] in [0,1].
+
+    With `clean`, also returns the image after the tone curve but before
+    blur, noise and JPEG (the same random draws either way)."""
     lum = lin @ LUM
     e = rng.uniform(0.5, 1.0) / max(np.percentile(lum, rng.uniform(90, 99.5)), 1e-4)
     wb = np.exp(rng.normal(0, 0.12, 3)).astype(np.float32)
@@ -83,6 +87,7 @@ def camera(rng, lin):
     if rng.random() < 0.3:  # contrast S-curve
         a = rng.uniform(-0.5, 0.5)
         x = x + a * x * (1 - x) * (2 * x - 1)
+    tone = np.clip(x, 0, 1).astype(np.float32)
     if rng.random() < 0.3:  # slight blur
         t = torch.from_numpy(np.ascontiguousarray(x.transpose(2, 0, 1)))[None].float()
         s = rng.uniform(0.4, 1.0)
@@ -97,7 +102,7 @@ def camera(rng, lin):
         buf = io.BytesIO()
         Image.fromarray((x * 255 + 0.5).astype(np.uint8)).save(buf, "JPEG", quality=int(rng.integers(60, 96)))
         x = np.asarray(Image.open(buf), dtype=np.float32) / 255
-    return x.astype(np.float32)
+    return (x.astype(np.float32), tone) if clean else x.astype(np.float32)
 
 
 def resize(a, w, h, mode="bilinear"):
@@ -106,13 +111,9 @@ def resize(a, w, h, mode="bilinear"):
     return t[0]
 
 
-def sample(rng, sc, obj, size):
-    """One training sample: (input [4,h,w], target normals [3,h,w], weight [1,h,w])."""
-    lin = sc["img"][int(rng.integers(2))].astype(np.float32)
-    N = sc["N"].astype(np.float32)
-    valid = sc["valid"].astype(np.float32)
-    mask = sc["mask"].astype(np.float32) / 255
-    H, W = valid.shape
+def crop_box(rng, mask, obj):
+    """The crop: an object's box plus a 30-70% margin, or 60-100% of the scene."""
+    H, W = mask.shape
     if obj:
         ys, xs = np.nonzero(mask > 0.5)
         if len(xs) < 16:
@@ -123,14 +124,22 @@ def sample(rng, sc, obj, size):
         cx = (x0 + x1) / 2 + rng.uniform(-0.1, 0.1) * side
         cy = (y0 + y1) / 2 + rng.uniform(-0.1, 0.1) * side
         half = side / 2 + m
-        a0, a1 = int(max(0, cx - half)), int(min(W, cx + half))
-        b0, b1 = int(max(0, cy - half)), int(min(H, cy + half))
-    else:
-        f = rng.uniform(0.6, 1.0)
-        cw, ch = int(W * f), int(H * f)
-        a0, b0 = int(rng.integers(0, W - cw + 1)), int(rng.integers(0, H - ch + 1))
-        a1, b1 = a0 + cw, b0 + ch
-    sl = (slice(b0, b1), slice(a0, a1))
+        return slice(int(max(0, cy - half)), int(min(H, cy + half))), slice(int(max(0, cx - half)), int(min(W, cx + half)))
+    f = rng.uniform(0.6, 1.0)
+    cw, ch = int(W * f), int(H * f)
+    a0, b0 = int(rng.integers(0, W - cw + 1)), int(rng.integers(0, H - ch + 1))
+    return slice(b0, b0 + ch), slice(a0, a0 + cw)
+
+
+def sample(rng, sc, obj, size):
+    """One training sample: (input [4,h,w], target normals [3,h,w], weight [1,h,w])."""
+    lin = sc["img"][int(rng.integers(2))].astype(np.float32)
+    N = sc["N"].astype(np.float32)
+    valid = sc["valid"].astype(np.float32)
+    mask = sc["mask"].astype(np.float32) / 255
+    sl = crop_box(rng, mask, obj)
+    if sl is None:
+        return None
     img = camera(rng, lin[sl])
     n, v, mk = N[sl], valid[sl], mask[sl]
     w, h = size

@@ -8,6 +8,10 @@
 #   training/run.sh setup render-layers render-layers-held-out train-layers export-layers \
 #       render-held-out eval-layers photos-layers
 #                              the learned normals (assets/models/normals.onnx, NORMALS_MODEL_CARD.md)
+#   training/run.sh setup render-layers train-layers train-intrinsic export-intrinsic \
+#       render-held-out render-layers-held-out eval-layers photos-layers
+#                              the learned intrinsic net (assets/models/intrinsic.onnx,
+#                              INTRINSIC_MODEL_CARD.md; its body starts from the normals net)
 #
 # Environment: SCENES (default 400: scene ids 0..SCENES-1), SPP (64), MINUTES (training
 # minutes for this call, default 50), RELIGHT_BIN (default target/release/relight, then
@@ -52,6 +56,10 @@ render_layers_held_out() {
 }
 train_layers()  { nice -n 19 "$PY" training/layers_train.py --minutes "$MINUTES"; }
 export_layers() { nice -n 19 "$PY" training/layers_export.py --json training/layers_export_results.json; }
+train_intrinsic()  { nice -n 19 "$PY" training/intrinsic_train.py --minutes "$MINUTES"; }
+export_intrinsic() {
+  nice -n 19 "$PY" training/layers_export.py --net intrinsic --json training/intrinsic_export_results.json
+}
 eval_layers() {
   for split in select test; do
     nice -n 19 "$PY" training/layers_eval.py --split $split --json training/layers_eval_$split.json
@@ -76,6 +84,7 @@ for s in "${steps[@]}"; do
     render-layers) render_layers ;; render-layers-held-out) render_layers_held_out ;;
     train-layers) train_layers ;; export-layers) export_layers ;; eval-layers) eval_layers ;;
     photos-layers) photos_layers ;; light-fit-check) light_fit_check ;;
+    train-intrinsic) train_intrinsic ;; export-intrinsic) export_intrinsic ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
 done

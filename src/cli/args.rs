@@ -78,7 +78,7 @@ pub struct ReshadeArgs {
 }
 
 /// Manual light settings that replace the estimate.
-#[derive(Debug, Args, Clone, Copy)]
+#[derive(Debug, Args, Clone)]
 pub struct LightArgs {
     /// Light vector l = direction * strength in camera space (x right, y up,
     /// z toward the viewer), replacing the estimated one.
@@ -95,6 +95,21 @@ pub struct LightArgs {
     /// right, y down), as with the editor's shadow tool.
     #[arg(long, value_name = "DX,DY", value_parser = parse_vec2, allow_hyphen_values = true, conflicts_with = "light")]
     pub shadow_tip: Option<[f32; 2]>,
+    /// Start from the light in this record (a `light.json` written by
+    /// `--light-json`, `--layers` or the editor's export): direction,
+    /// strength, ambient and colours; the flags above and below still
+    /// replace parts of it.
+    #[arg(long, value_name = "L.json")]
+    pub light_from: Option<std::path::PathBuf>,
+    /// Colour of the directional light, linear R,G,B (scaled to unit
+    /// luminance, so it changes the hue, not the strength), replacing the
+    /// one estimated from the background's RGB shading; `white`: both
+    /// colours white (the paper's colourless light).
+    #[arg(long, value_name = "R,G,B|white", value_parser = parse_color_arg)]
+    pub light_color: Option<ColorArg>,
+    /// Colour of the ambient light, linear R,G,B (scaled to unit luminance).
+    #[arg(long, value_name = "R,G,B", value_parser = parse_color)]
+    pub ambient_color: Option<[f32; 3]>,
 }
 
 /// When the object casts a shadow.
@@ -177,7 +192,8 @@ pub struct HarmonizeArgs {
     /// Batch mode: writes <name>.png and <name>.light.json per subfolder.
     #[arg(long, value_name = "O", requires = "input_dir")]
     pub output_dir: Option<PathBuf>,
-    /// Write the light used as {"direction":[x,y,z],"strength":s,"ambient":c}.
+    /// Write the light used as {"direction":[x,y,z],"strength":s,"ambient":c,
+    /// "color":[r,g,b],"ambient_color":[r,g,b]}.
     #[arg(long, value_name = "L.json", conflicts_with = "input_dir")]
     pub light_json: Option<PathBuf>,
     /// Write every intermediate layer (16-bit PNG, linear EXR, JSON) into this folder.
@@ -283,6 +299,35 @@ fn parse_vec3(s: &str) -> Result<Vec3, String> {
 
 fn parse_vec2(s: &str) -> Result<[f32; 2], String> {
     parse_floats::<2>(s)
+}
+
+/// `--light-color`: a colour, or white for both terms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ColorArg {
+    Rgb([f32; 3]),
+    White,
+}
+
+fn parse_color_arg(s: &str) -> Result<ColorArg, String> {
+    if s.trim().eq_ignore_ascii_case("white") {
+        Ok(ColorArg::White)
+    } else {
+        parse_color(s).map(ColorArg::Rgb)
+    }
+}
+
+/// A light colour: three non-negative numbers, not all zero.
+fn parse_color(s: &str) -> Result<[f32; 3], String> {
+    let c = parse_floats::<3>(s)?;
+    if c.iter().any(|&v| v < 0.0) {
+        return Err(format!("'{s}': colour channels must be >= 0"));
+    }
+    if c.iter().all(|&v| v == 0.0) {
+        return Err(format!(
+            "'{s}': a light colour cannot be black (use --strength 0 or --ambient 0)"
+        ));
+    }
+    Ok(c)
 }
 
 fn parse_number(s: &str) -> Result<f32, String> {

@@ -18,8 +18,8 @@ use relight::shadow::ShadowSettings;
 use relight::Error;
 
 use super::args::{
-    AlbedoArgs, Cli, Command, CommonArgs, ComposeArgs, EstimateLightArgs, HarmonizeArgs, LightArgs,
-    ShadowArgs, ShadowSwitch,
+    AlbedoArgs, Cli, ColorArg, Command, CommonArgs, ComposeArgs, EstimateLightArgs, HarmonizeArgs,
+    LightArgs, ShadowArgs, ShadowSwitch,
 };
 
 /// Runs the parsed command line.
@@ -130,14 +130,36 @@ fn albedo_mode(a: &AlbedoArgs) -> AlbedoMode {
     }
 }
 
-/// The override from `--light`, `--strength` (rescales whichever light is used) and `--ambient`.
-fn light_override(l: &LightArgs) -> LightOverride {
-    LightOverride {
-        direction: l.light,
+/// The override from `--light-from` (the whole light), then `--light`,
+/// `--strength` (rescales whichever light is used), `--ambient` and the colours.
+fn light_override(l: &LightArgs) -> Result<LightOverride> {
+    let from = match &l.light_from {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read the light record {}", p.display()))?;
+            Some(
+                relight::light::LightJson::parse(&text)
+                    .with_context(|| format!("bad light record {}", p.display()))?,
+            )
+        }
+        None => None,
+    };
+    Ok(LightOverride {
+        direction: l.light.or(from.map(|f| f.direction)),
         strength: l.strength,
-        ambient: l.ambient,
+        ambient: l.ambient.or(from.map(|f| f.ambient)),
+        color: match l.light_color {
+            Some(ColorArg::Rgb(c)) => Some(c),
+            Some(ColorArg::White) => Some(relight::light::WHITE),
+            None => from.map(|f| f.color),
+        },
+        ambient_color: match (l.ambient_color, l.light_color) {
+            (Some(c), _) => Some(c),
+            (None, Some(ColorArg::White)) => Some(relight::light::WHITE),
+            (None, _) => from.map(|f| f.ambient_color),
+        },
         shadow_tip: l.shadow_tip.map(glam::Vec2::from),
-    }
+    })
 }
 
 /// Checks an image output path before any work: known format, then [`check_destination`].
@@ -277,7 +299,7 @@ fn harmonize_and_write(
         bg,
         composite,
         mask,
-        light_override(light),
+        light_override(light)?,
         albedo_mode(albedo),
         opts,
     )?;
@@ -525,9 +547,15 @@ fn estimate_light_cmd(a: &EstimateLightArgs, setup: &StageSetup, verbose: bool) 
             let n = resize_normals(&normals, scene.image.width, scene.image.height);
             let fit = relight::light::fit_light(&scene.intrinsic.shading, &n, &scene.valid)
                 .with_context(|| format!("light fit with the given normals: {}", np.display()))?;
+            scene.colors = relight::pipeline::scene_light_colors(
+                &scene.intrinsic,
+                &n,
+                &scene.valid,
+                &fit.light,
+            );
             scene.normals = n;
             scene.fit = Some(fit);
-            scene.light = fit.light;
+            scene.light = fit.light.with_colors(scene.colors);
             scene
         }
     };
@@ -540,8 +568,18 @@ fn estimate_light_cmd(a: &EstimateLightArgs, setup: &StageSetup, verbose: bool) 
         println!("{}", serde_json::to_string(&l)?);
     } else {
         println!(
-            "direction {:.4} {:.4} {:.4}\nstrength {:.4}\nambient {:.4}",
-            l.direction[0], l.direction[1], l.direction[2], l.strength, l.ambient
+            "direction {:.4} {:.4} {:.4}\nstrength {:.4}\nambient {:.4}\ncolor {:.4} {:.4} {:.4}\nambient_color {:.4} {:.4} {:.4}",
+            l.direction[0],
+            l.direction[1],
+            l.direction[2],
+            l.strength,
+            l.ambient,
+            l.color[0],
+            l.color[1],
+            l.color[2],
+            l.ambient_color[0],
+            l.ambient_color[1],
+            l.ambient_color[2]
         );
     }
     if verbose {

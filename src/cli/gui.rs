@@ -90,6 +90,7 @@ pub fn run(args: &GuiArgs, setup: &StageSetup, _verbose: bool) -> Result<()> {
         backend_label: backend_label(),
         stages: setup.stages.clone(),
         recent_path: relight::gui::project::RecentFiles::default_path(),
+        autosave_path: relight::gui::autosave::Autosave::default_path(),
         shadow_tool: args.shadow_tool,
         ..EditorConfig::default()
     };
@@ -100,6 +101,10 @@ pub fn run(args: &GuiArgs, setup: &StageSetup, _verbose: bool) -> Result<()> {
         config.object = None;
         config.project = None;
         config.recent_path = None;
+    }
+    if args.bench_drag || args.screenshot.is_some() {
+        // Automated runs leave the user's session alone.
+        config.autosave_path = None;
     }
     let automation = Automation {
         screenshot: args.screenshot.clone(),

@@ -22,6 +22,7 @@ use crate::output::union;
 use crate::pipeline::{Options, Stages};
 use crate::shadow::{self, ShadowSettings};
 
+use super::autosave::{self, Autosave, AutosaveRecord, Recovery};
 use super::commands::{self, Command};
 use super::controls::{controls_ui, ControlAction, ControlsInfo};
 use super::edit::{AlbedoControls, Edit, LightEdit};
@@ -56,6 +57,9 @@ pub struct EditorConfig {
     pub backend_label: String,
     /// Where the recent-files list lives (`None`: not persisted).
     pub recent_path: Option<PathBuf>,
+    /// Where the session autosaves (`None`: no autosave, no recovery;
+    /// the binary uses [`Autosave::default_path`]).
+    pub autosave_path: Option<PathBuf>,
     /// Start with the shadow tool on.
     pub shadow_tool: bool,
 }
@@ -73,6 +77,7 @@ impl Default for EditorConfig {
             demo_size: super::demo::DEMO_SIZE,
             backend_label: "built-in (CPU)".into(),
             recent_path: None,
+            autosave_path: None,
             shadow_tool: false,
         }
     }
@@ -98,6 +103,9 @@ enum DragMode {
     /// The shadow tool: the pointer is where the shadow's tip falls.
     Shadow,
 }
+
+/// The edit and the background, object and mask paths (autosave bookkeeping).
+type AutosaveKey = (Edit, Option<PathBuf>, Option<PathBuf>, Option<PathBuf>);
 
 /// What a re-shading request is for: object, light and its origin, albedo
 /// controls, re-shading switch (a new request when it changes).
@@ -167,6 +175,16 @@ pub struct EditorApp {
     maximised: Option<Layer>,
     errors: Vec<String>,
     notes: Vec<String>,
+    autosave: Autosave,
+    /// A session that did not end cleanly, offered until restored or discarded.
+    recovery: Option<Box<AutosaveRecord>>,
+    /// The session as first shown (not autosaved until it changes) and as last autosaved.
+    autosave_base: Option<Project>,
+    last_autosaved: Option<Project>,
+    last_autosave_at: Option<Instant>,
+    /// The edit and input paths last found saved (skips building the project each frame).
+    autosave_key: Option<AutosaveKey>,
+    autosave_failed: bool,
     recent: RecentFiles,
     export_ui: ExportUi,
     light_from_estimate: bool,
@@ -218,6 +236,7 @@ impl EditorApp {
     #[must_use]
     pub fn new(config: EditorConfig) -> Self {
         let recent = RecentFiles::load(config.recent_path.clone());
+        let autosave = Autosave::new(config.autosave_path.clone());
         let reshade = ReshadeWorker::new(config.stages.clone(), None);
         Self {
             ctx: None,
@@ -246,6 +265,13 @@ impl EditorApp {
             maximised: None,
             errors: Vec::new(),
             notes: Vec::new(),
+            autosave,
+            recovery: None,
+            autosave_base: None,
+            last_autosaved: None,
+            last_autosave_at: None,
+            autosave_key: None,
+            autosave_failed: false,
             recent,
             export_ui: ExportUi {
                 open: false,
@@ -457,23 +483,7 @@ impl EditorApp {
     pub fn open_project(&mut self, path: &Path) {
         match Project::load(path) {
             Ok(p) => {
-                self.edit = p.edit;
-                self.history.reset(self.edit);
-                self.keep_placement = 2;
-                self.light_from_estimate = false;
-                // The saved light stays the estimate if it was one (same result as before saving).
-                self.estimated_light =
-                    (p.light_origin == LightOrigin::Estimated).then_some(p.edit.light);
-                self.from_project = true;
-                let bg = p
-                    .background
-                    .map_or(Source::Demo, |path| Source::File { path, mask: None });
-                let obj = p.object.map_or(Source::Demo, |path| Source::File {
-                    path,
-                    mask: p.mask.clone(),
-                });
-                self.open_background(bg);
-                self.open_object(obj);
+                self.apply_project(p);
                 self.recent.push(RecentEntry {
                     kind: RecentKind::Project,
                     path: absolute(path),
@@ -481,6 +491,167 @@ impl EditorApp {
                 });
             }
             Err(e) => self.errors.push(format!("{e:#}")),
+        }
+    }
+
+    /// Opens a project's inputs with its edit.
+    fn apply_project(&mut self, p: Project) {
+        self.edit = p.edit;
+        self.history.reset(self.edit);
+        self.keep_placement = 2;
+        self.light_from_estimate = false;
+        // The saved light stays the estimate if it was one (same result as before saving).
+        self.estimated_light = (p.light_origin == LightOrigin::Estimated).then_some(p.edit.light);
+        self.from_project = true;
+        let bg = p
+            .background
+            .map_or(Source::Demo, |path| Source::File { path, mask: None });
+        let obj = p.object.map_or(Source::Demo, |path| Source::File {
+            path,
+            mask: p.mask.clone(),
+        });
+        self.open_background(bg);
+        self.open_object(obj);
+    }
+
+    // ----- autosave and recovery -----
+
+    /// The session a previous editor left unfinished, while it is offered.
+    #[must_use]
+    pub fn recovery_offer(&self) -> Option<&AutosaveRecord> {
+        self.recovery.as_deref()
+    }
+
+    /// Restores the offered session (its inputs, placement, light, controls).
+    pub fn restore_autosave(&mut self) {
+        if let Some(r) = self.recovery.take() {
+            self.notes
+                .push(format!("restored the session from {}", r.age_text()));
+            self.apply_project(r.project);
+            // Saved again (as this session) on the next change.
+            self.autosave_base = None;
+            self.autosave_key = None;
+        }
+    }
+
+    /// Declines the offered session; its autosave is removed.
+    pub fn discard_autosave(&mut self) {
+        if self.recovery.take().is_some() {
+            self.autosave.discard();
+        }
+    }
+
+    /// The quit: saves the session as ended cleanly (nothing is offered next time).
+    pub fn quit(&mut self) {
+        if self.recovery.is_some() || self.autosave.path().is_none() {
+            return;
+        }
+        // While inputs load, the last autosaved session is the one to close.
+        let p = if self.scene.is_some() {
+            Some(self.project())
+        } else {
+            self.last_autosaved.clone()
+        };
+        let r = match p {
+            Some(p) => self.autosave.save(&p, true),
+            None => {
+                self.autosave.discard();
+                Ok(())
+            }
+        };
+        if let Err(e) = r {
+            eprintln!("relight: {e:#}");
+        }
+    }
+
+    /// Autosaves the session when it changed (not mid-gesture, at most every
+    /// [`autosave::MIN_INTERVAL`], never over an autosave still offered).
+    fn autosave_tick(&mut self, ctx: &egui::Context, gesture: bool) {
+        if self.autosave.path().is_none()
+            || self.recovery.is_some()
+            || self.autosave_failed
+            || gesture
+            || self.scene.is_none()
+            // Only at rest: the first base is the session as first shown
+            // (estimate applied), not a state on the way there.
+            || self.is_busy()
+        {
+            return;
+        }
+        // Cheap first: the edit and the inputs, before paths are canonicalised.
+        let key = (
+            self.edit,
+            self.scene.as_ref().and_then(|s| s.path.clone()),
+            self.object.as_ref().and_then(|o| o.path.clone()),
+            self.object.as_ref().and_then(|o| o.mask_path.clone()),
+        );
+        if self.autosave_key.as_ref() == Some(&key) {
+            return;
+        }
+        let p = self.project();
+        let base = self.autosave_base.get_or_insert_with(|| p.clone());
+        if *base == p || self.last_autosaved.as_ref() == Some(&p) {
+            self.autosave_key = Some(key);
+            return;
+        }
+        if let Some(t) = self.last_autosave_at {
+            let e = t.elapsed();
+            if e < autosave::MIN_INTERVAL {
+                ctx.request_repaint_after(autosave::MIN_INTERVAL - e);
+                return;
+            }
+        }
+        match self.autosave.save(&p, false) {
+            Ok(()) => {
+                self.last_autosaved = Some(p);
+                self.last_autosave_at = Some(Instant::now());
+                self.autosave_key = Some(key);
+            }
+            Err(e) => {
+                // Once: a read-only data folder must not flood the status bar.
+                self.autosave_failed = true;
+                self.notes.push(format!("{e:#}; autosave off"));
+            }
+        }
+    }
+
+    /// The project last autosaved by this editor (tests).
+    #[must_use]
+    pub fn last_autosaved(&self) -> Option<&Project> {
+        self.last_autosaved.as_ref()
+    }
+
+    fn recovery_window(&mut self, ctx: &egui::Context) {
+        let Some(r) = &self.recovery else { return };
+        let what = match (&r.project.background, &r.project.object) {
+            (Some(b), _) => file_name(b),
+            (None, Some(o)) => file_name(o),
+            (None, None) => "the demo scene".to_owned(),
+        };
+        let text = format!(
+            "relight did not close normally. Restore the session on {what} from {}?",
+            r.age_text()
+        );
+        let mut choice = None;
+        egui::Window::new("Restore session")
+            .collapsible(false)
+            .resizable(false)
+            .anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0])
+            .show(ctx, |ui| {
+                ui.label(text);
+                ui.horizontal(|ui| {
+                    if ui.button("Restore").clicked() {
+                        choice = Some(true);
+                    }
+                    if ui.button("Discard").clicked() {
+                        choice = Some(false);
+                    }
+                });
+            });
+        match choice {
+            Some(true) => self.restore_autosave(),
+            Some(false) => self.discard_autosave(),
+            None => {}
         }
     }
 
@@ -585,13 +756,16 @@ impl EditorApp {
         self.history.redo(&mut self.edit);
     }
 
+    /// How many undo steps the history holds (bounded by [`super::history::MAX_STEPS`]).
+    #[must_use]
+    pub fn undo_len(&self) -> usize {
+        self.history.undo_len()
+    }
+
     fn reset_light(&mut self) {
         if let Some(e) = self.estimate() {
-            self.edit.light = LightEdit {
-                color: [1.0; 3],
-                ambient_color: [1.0; 3],
-                ..e
-            };
+            // The estimate's colours too (white under the classical Retinex).
+            self.edit.light = e;
             self.estimated_light = Some(self.edit.light);
         }
     }
@@ -662,6 +836,11 @@ impl EditorApp {
         self.started = true;
         self.ctx = Some(ctx.clone());
         self.reshade = ReshadeWorker::new(self.config.stages.clone(), Some(ctx.clone()));
+        match self.autosave.check() {
+            Recovery::Nothing => {}
+            Recovery::Offer(r) => self.recovery = Some(r),
+            Recovery::SetAside { message } => self.notes.push(message),
+        }
         if let Some(p) = self.config.project.clone() {
             self.open_project(&p);
             if self.scene_job.is_some() {
@@ -837,12 +1016,7 @@ impl EditorApp {
         }
         if self.light_from_estimate {
             self.light_from_estimate = false;
-            let colours = (self.edit.light.color, self.edit.light.ambient_color);
-            self.edit.light = LightEdit {
-                color: colours.0,
-                ambient_color: colours.1,
-                ..LightEdit::from_light(&placed.estimate)
-            };
+            self.edit.light = LightEdit::from_light(&placed.estimate);
             self.estimated_light = Some(self.edit.light);
             self.history.rebase(self.edit);
         }
@@ -1369,6 +1543,15 @@ impl EditorApp {
         ui.horizontal(|ui| {
             ui.label(format!("backend: {}", self.config.backend_label));
             ui.separator();
+            let intrinsic = self.config.stages.intrinsic.name();
+            ui.label(
+                if intrinsic.contains(crate::infer::builtin::INTRINSIC_NAME) {
+                    "layers: learned (RGB shading)".to_owned()
+                } else {
+                    format!("layers: {intrinsic}")
+                },
+            );
+            ui.separator();
             let normals = self.config.stages.normals.name();
             ui.label(if normals.contains(crate::infer::builtin::NORMALS_NAME) {
                 "normals: learned (object), layout prior (scene)".to_owned()
@@ -1863,6 +2046,7 @@ impl EditorApp {
         self.handle_dropped_files(&ctx, central);
         self.drop_overlay(ui, central);
         self.errors_ui(&ctx);
+        self.recovery_window(&ctx);
         self.export_window(&ctx);
         self.shortcuts_window(&ctx);
 
@@ -1883,6 +2067,7 @@ impl EditorApp {
         }) || !resting;
         self.history.observe(&self.edit, gesture);
         self.schedule_analysis(gesture);
+        self.autosave_tick(&ctx, gesture);
         if self.is_busy() {
             ctx.request_repaint_after(Duration::from_millis(if resting { 100 } else { 30 }));
         }

@@ -5,15 +5,14 @@
 //! opens the window.
 
 pub mod app;
+pub mod autosave;
 pub mod bench;
 pub mod commands;
 pub mod controls;
 pub mod demo;
-pub mod edit;
 pub mod history;
 pub mod light_sphere;
 pub mod panes;
-pub mod project;
 pub mod render;
 pub mod session;
 pub mod worker;
@@ -23,6 +22,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use eframe::egui;
+
+// The editable state and project files are the library's (no GUI needed to
+// read or fuzz them); the editor's modules keep their old paths.
+pub use crate::{edit, project};
 
 pub use app::{EditorApp, EditorConfig};
 
@@ -48,6 +51,11 @@ struct NativeApp {
 }
 
 impl eframe::App for NativeApp {
+    fn on_exit(&mut self, _gl: Option<&eframe::glow::Context>) {
+        // The session is saved as having ended cleanly: nothing is offered next time.
+        self.app.quit();
+    }
+
     fn raw_input_hook(&mut self, _ctx: &egui::Context, raw: &mut egui::RawInput) {
         if let Some(b) = &mut self.bench {
             b.input_hook(&mut self.app, raw);

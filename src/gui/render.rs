@@ -1,19 +1,22 @@
-//! The editor's relighting arithmetic, shared by the live preview and the
+//! The editor's relighting steps, shared by the live preview and the
 //! export so both show the same thing: the library's [`crate::pipeline::relight`]
 //! split in its slow part (the albedo edit, cached) and its fast part
-//! (Lambertian shading and recombination, redone on every drag frame), plus
-//! the light colours of [`LightEdit::tint`].
+//! (Lambertian shading and recombination, redone on every drag frame). The
+//! maths is the library's ([`crate::pipeline::recombine_relit`],
+//! [`crate::pipeline::auto_albedo_edit`], [`crate::shading::composite_tint`]);
+//! here are the caching split and the display encoding.
 
 use eframe::egui::{Color32, ColorImage};
 use rayon::prelude::*;
 
 use crate::buffer::{Plane, Rect, Rgb};
 use crate::compose::blend_rgb;
-use crate::harmonize::{apply_edit_image, estimate_edit, AlbedoEdit};
-use crate::output::change_ratio;
-use crate::pipeline::{ObjectAnalysis, Relit};
+use crate::harmonize::{apply_edit_image, AlbedoEdit};
+use crate::pipeline::{
+    auto_albedo_edit, check_refined, recombine_relit, ObjectAnalysis, Relit, StatisticsHarmonizer,
+};
 use crate::reshade::{ReshadeInput, Reshader};
-use crate::shading::lambertian_composite;
+use crate::shading::{composite_tint, lambertian_composite};
 use crate::shadow::ShadowLayer;
 
 use super::edit::{AlbedoControls, LightEdit};
@@ -36,8 +39,9 @@ pub struct AlbedoResult {
 #[must_use]
 pub fn albedo(object: &ObjectAnalysis, controls: &AlbedoControls) -> AlbedoResult {
     let a = &object.intrinsic.albedo;
-    let surround = object.mask.map(|m| if m <= 0.0 { 1.0 } else { 0.0 });
-    let estimate = estimate_edit(a, &object.mask, a, &surround, controls.auto_strength);
+    // The statistics harmonizer never fails.
+    let estimate =
+        auto_albedo_edit(&StatisticsHarmonizer, object, controls.auto_strength).unwrap_or_default();
     let edit = controls.resolve(&estimate);
     let edited = apply_edit_image(a, &edit);
     let harmonized = blend_rgb(&edited, a, &object.mask);
@@ -92,34 +96,12 @@ pub fn reshade(
         depth: &object.depth,
         origin,
     })?;
-    if (refined.width, refined.height) != (lambertian.width, lambertian.height)
-        || refined.data.iter().any(|v| !v.is_finite())
-    {
-        return Err(crate::Error::Reshade(format!(
-            "{} returned {}x{} (or non-finite) shading for a {}x{} input",
-            reshader.name(),
-            refined.width,
-            refined.height,
-            lambertian.width,
-            lambertian.height
-        )));
-    }
+    check_refined(reshader.name(), &refined, lambertian)?;
     Ok(refined)
 }
 
-/// Per-pixel colour factor of the object's shading under `light` (all ones for white light).
-#[inline]
-fn pixel_tint(object: &ObjectAnalysis, light: &LightEdit, l: glam::Vec3, i: usize) -> [f32; 3] {
-    if light.is_white() {
-        return [1.0; 3];
-    }
-    let d = object.normals.data[i].dot(l).max(0.0);
-    light.tint(d, light.ambient)
-}
-
 /// The full [`Relit`] (as `pipeline::relight` returns it) for a refined
-/// shading, with the light colours applied to the object's shading. Used by
-/// the export; equals `pipeline::relight` for white light.
+/// shading and the albedo side: [`recombine_relit`]. Used by the export.
 #[must_use]
 pub fn relit(
     object: &ObjectAnalysis,
@@ -128,36 +110,15 @@ pub fn relit(
     refined: Plane,
     albedo: &AlbedoResult,
 ) -> Relit {
-    let l = light.light().direction;
-    let n = object.mask.data.len();
-    let mut result = Rgb::filled(object.mask.width, object.mask.height, [0.0; 3]);
-    let mut new_object = result.clone();
-    result
-        .data
-        .par_iter_mut()
-        .zip(new_object.data.par_iter_mut())
-        .enumerate()
-        .for_each(|(i, (r, o))| {
-            let t = pixel_tint(object, light, l, i);
-            let a = object.mask.data[i];
-            let s = refined.data[i];
-            let h = albedo.harmonized.data[i];
-            let e = albedo.edited.data[i];
-            for k in 0..3 {
-                r[k] = h[k] * s * (a * t[k] + 1.0 - a);
-                o[k] = e[k] * s * t[k];
-            }
-        });
-    debug_assert_eq!(n, result.data.len());
-    let ratio = change_ratio(&new_object, &object.image);
-    Relit {
+    recombine_relit(
+        object,
+        &light.light(),
         lambertian,
         refined,
-        edit: albedo.edit,
-        albedo: albedo.harmonized.clone(),
-        result,
-        ratio,
-    }
+        albedo.edit,
+        &albedo.edited,
+        albedo.harmonized.clone(),
+    )
 }
 
 /// Display encoding: linear light to 8-bit sRGB through a table indexed by
@@ -245,8 +206,9 @@ pub fn preview(
                     } else {
                         light.tint(d, l.ambient)
                     };
+                    let c = composite_tint(a, t, object.intrinsic.tint_at(i));
                     let hc = harmonized.data[i];
-                    [0, 1, 2].map(|k| hc[k] * s * (a * t[k] + 1.0 - a))
+                    [0, 1, 2].map(|k| hc[k] * s * c[k])
                 };
                 crow[x] = [lut.encode(px[0]), lut.encode(px[1]), lut.encode(px[2]), 255];
                 let gl = lut.encode(sl * shading_gain);

@@ -34,3 +34,21 @@ pub const NORMALS_NAME: &str = "built-in assets/models/normals.onnx";
 /// The embedded normals model's working long side: it learned whole scenes
 /// at 224-320 px and object crops at 128-224 px (`training/layers_train.py`).
 pub const NORMALS_SIZE: usize = 256;
+
+/// The embedded `assets/models/intrinsic.onnx`: albedo and RGB shading
+/// (sRGB in; inverse shading luminance and the shading's colour out),
+/// trained in `training/` (`intrinsic_train.py`; model card
+/// `assets/models/INTRINSIC_MODEL_CARD.md`). It is the default of the
+/// `intrinsic` slot; `--model intrinsic=classical` selects the classical
+/// colour Retinex (white light), which also stays the fallback.
+pub const INTRINSIC_ONNX: Option<&[u8]> =
+    Some(include_bytes!("../../assets/models/intrinsic.onnx"));
+
+/// How the embedded intrinsic model is named in messages and `relight models`.
+pub const INTRINSIC_NAME: &str = "built-in assets/models/intrinsic.onnx";
+
+/// The embedded intrinsic model's working long side: it learned whole
+/// scenes at 224-320 px and object crops at 128-224 px. Its shading is
+/// upsampled to the pipeline's working size; the albedo then keeps every
+/// detail of the image (albedo = image / shading).
+pub const INTRINSIC_SIZE: usize = 320;

@@ -9,7 +9,7 @@
 //!
 //! | slot | input 0 | output 0 |
 //! |---|---|---|
-//! | `intrinsic` | `[1,3,H,W]` RGB in \[0,1\], sRGB-encoded or linear (`input`) | `[1,1,H,W]` inverse shading `1/(1+S)` (the Careaga-Aksoy intrinsic nets' encoding), or `[1,3,H,W]` linear albedo |
+//! | `intrinsic` | `[1,3,H,W]` RGB in \[0,1\], sRGB-encoded or linear (`input`) | `[1,1,H,W]` inverse shading `1/(1+S)` (the Careaga-Aksoy intrinsic nets' encoding), `[1,3,H,W]` linear albedo, or `[1,4,H,W]` RGB shading (`1/(1+L)` of its luminance, then its unit-luminance colour) |
 //! | `normals` | `[1,3,H,W]` RGB in \[0,1\] (`input`, `normalize`), or `[1,4,H,W]`: the same plus the object's soft mask (all 0 for a whole scene; the built-in model) | `[1,3,H,W]` normals in the declared `convention` and `range` |
 //! | `depth` | `[1,3,H,W]` RGB in \[0,1\] (`input`, `normalize`) | `[1,1,H,W]` or `[1,H,W]` relative disparity (larger = closer) or depth (`output`) |
 //! | `albedo` | `[1,4,H,W]`: composite albedo linear RGB + object mask | `[1,6]`: exposure (stops), white-balance gains r, g, b, saturation, tone-curve exponent |
@@ -75,7 +75,7 @@ impl Slot {
     #[must_use]
     pub fn output_channels(self) -> &'static [i64] {
         match self {
-            Slot::Intrinsic => &[1, 3],
+            Slot::Intrinsic => &[1, 3, 4],
             Slot::Normals => &[3],
             Slot::Depth | Slot::Reshade => &[1],
             Slot::Albedo => &[6],
@@ -112,7 +112,7 @@ impl Slot {
     pub fn contract(self) -> &'static str {
         match self {
             Slot::Intrinsic => {
-                "input 0 float32 [1, 3, H, W] RGB in [0,1]; output 0 float32 [1, 1, H, W] inverse shading 1/(1+S) or [1, 3, H, W] linear albedo"
+                "input 0 float32 [1, 3, H, W] RGB in [0,1]; output 0 float32 [1, 1, H, W] inverse shading 1/(1+S), [1, 3, H, W] linear albedo, or [1, 4, H, W] RGB shading (1/(1+L) of its luminance, then its colour of unit luminance)"
             }
             Slot::Normals => {
                 "input 0 float32 [1, 3, H, W] RGB in [0,1], or [1, 4, H, W] RGB + object mask (0 for a scene); output 0 float32 [1, 3, H, W] normals (convention and range as configured)"

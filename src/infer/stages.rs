@@ -68,6 +68,8 @@ pub fn needs_backend(cfg: &Config) -> bool {
         .any(|&s| matches!(cfg.choice(s), ModelChoice::File(_)))
         || (builtin::RESHADE_ONNX.is_some() && cfg.choice(Slot::Reshade) == ModelChoice::Builtin)
         || (builtin::NORMALS_ONNX.is_some() && cfg.choice(Slot::Normals) == ModelChoice::Builtin)
+        || (builtin::INTRINSIC_ONNX.is_some()
+            && cfg.choice(Slot::Intrinsic) == ModelChoice::Builtin)
 }
 
 /// Builds the stages for `cfg` (backend started only when a slot needs it).
@@ -143,9 +145,32 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
         )
     };
 
-    if let Some(r) = load(Slot::Intrinsic, &mut slots[0]) {
-        let m: Arc<dyn IntrinsicEstimator> =
-            Arc::new(OnnxIntrinsic::new(r, &cfg.slot(Slot::Intrinsic)));
+    // Intrinsic: the configured file, else (absent or failed to load, and
+    // not `classical`) the embedded network with its own fixed settings
+    // (only `tile` and `overlap` honoured, as for normals), else the
+    // classical Retinex, which is also the fallback when the network fails.
+    let user_intrinsic = cfg.slot(Slot::Intrinsic);
+    let mut intrinsic = load(Slot::Intrinsic, &mut slots[0]).map(|r| (r, user_intrinsic.clone()));
+    if intrinsic.is_none() && cfg.choice(Slot::Intrinsic) != ModelChoice::Passthrough {
+        if let Some(bytes) = builtin::INTRINSIC_ONNX {
+            let own = SlotConfig {
+                size: Some(builtin::INTRINSIC_SIZE),
+                tile: user_intrinsic.tile,
+                overlap: user_intrinsic.overlap,
+                ..SlotConfig::default()
+            };
+            intrinsic = embedded(
+                Slot::Intrinsic,
+                bytes,
+                builtin::INTRINSIC_NAME,
+                &own,
+                &mut slots[0],
+            )
+            .map(|r| (r, own));
+        }
+    }
+    if let Some((r, slot_cfg)) = intrinsic {
+        let m: Arc<dyn IntrinsicEstimator> = Arc::new(OnnxIntrinsic::new(r, &slot_cfg));
         stages.intrinsic = Arc::new(Fallback::new(
             m,
             Arc::clone(&builtins.intrinsic),

@@ -70,10 +70,35 @@ impl std::fmt::Debug for TractModel {
     }
 }
 
+/// Runs `f`, turning a panic inside tract into an error naming `what`.
+fn guarded<T>(
+    what: &str,
+    f: impl FnOnce() -> std::result::Result<T, String>,
+) -> std::result::Result<T, String> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(p) => {
+            let why = p
+                .downcast_ref::<&str>()
+                .map(|s| (*s).to_owned())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "no message".into());
+            Err(format!(
+                "tract failed while {what} ({why}); the model is malformed"
+            ))
+        }
+    }
+}
+
 impl TractModel {
     /// Parses and checks an ONNX model. The error is tract's reason, for
-    /// the caller to put in its message.
+    /// the caller to put in its message; a panic inside tract (it panics on
+    /// some malformed graphs, found by fuzzing) is an error too.
     pub fn from_bytes(bytes: &[u8]) -> std::result::Result<Loaded, String> {
+        guarded("loading the model", || Self::load(bytes))
+    }
+
+    fn load(bytes: &[u8]) -> std::result::Result<Loaded, String> {
         let onnx = tract_onnx::onnx();
         let proto = onnx
             .proto_model_for_read(&mut &bytes[..])
@@ -122,8 +147,17 @@ impl TractModel {
     }
 
     /// One forward pass on input 0 (`f32`, `shape`), output 0 as
-    /// `(shape, values)`; the error is tract's reason.
+    /// `(shape, values)`; the error is tract's reason (a panic inside tract
+    /// included).
     pub fn run(
+        &self,
+        data: &[f32],
+        shape: &[usize],
+    ) -> std::result::Result<(Vec<usize>, Vec<f32>), String> {
+        guarded("running the model", || self.run_unguarded(data, shape))
+    }
+
+    fn run_unguarded(
         &self,
         data: &[f32],
         shape: &[usize],

@@ -6,8 +6,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::compose::Placement;
 use crate::harmonize::AlbedoEdit;
-use crate::light::Light;
-use crate::shadow::{LightColors, ShadowSettings};
+use crate::light::{Light, LightColors};
+use crate::shadow::ShadowSettings;
 
 /// The light the user edits: the paper's directional + ambient model, plus a
 /// colour for each part (white = the paper's model; the colours tint the
@@ -35,7 +35,8 @@ impl Default for LightEdit {
 }
 
 impl LightEdit {
-    /// A white light with the direction, strength and ambient of `light`.
+    /// The editable form of `light` (its colours included: white, or the
+    /// ones the fit estimated from the background's RGB shading).
     #[must_use]
     pub fn from_light(light: &Light) -> Self {
         let d = light.unit_direction();
@@ -43,15 +44,16 @@ impl LightEdit {
             direction: [d.x, d.y, d.z],
             strength: light.strength(),
             ambient: light.ambient,
-            color: [1.0; 3],
-            ambient_color: [1.0; 3],
+            color: light.color,
+            ambient_color: light.ambient_color,
         }
     }
 
-    /// The pipeline's light (`l = direction * strength`, `c = ambient`).
+    /// The pipeline's light (`l = direction * strength`, `c = ambient`, the colours).
     #[must_use]
     pub fn light(&self) -> Light {
         Light::new(Vec3::from(self.direction), self.strength, self.ambient)
+            .with_colors(self.colors())
     }
 
     /// The colours of the two terms (for the shadow).
@@ -66,20 +68,15 @@ impl LightEdit {
     /// Whether both colours are white (the shading is then one channel).
     #[must_use]
     pub fn is_white(&self) -> bool {
-        self.color == [1.0; 3] && self.ambient_color == [1.0; 3]
+        self.colors() == LightColors::default()
     }
 
     /// Per-channel factor that turns the object's grey shading `d + c`
-    /// (`d = max(n . l, 0)`) into coloured shading `colour * d + ambient_colour * c`:
-    /// `(colour_k d + ambient_colour_k c) / (d + c)`. 1 where `d + c = 0`.
+    /// into coloured shading ([`crate::light::tint`]).
     #[inline]
     #[must_use]
     pub fn tint(&self, d: f32, c: f32) -> [f32; 3] {
-        let s = d + c;
-        if s <= 1e-8 {
-            return [1.0; 3];
-        }
-        [0, 1, 2].map(|k| (self.color[k] * d + self.ambient_color[k] * c) / s)
+        crate::light::tint(self.colors(), d, c)
     }
 
     /// The same light with a new unit direction (normalised; `z` clamped to >= 0).

@@ -1,12 +1,14 @@
-//! Project files: the inputs' paths and the edit (placement, light, albedo
-//! controls), versioned, as JSON; never pixels. Also the recent-files list.
+//! Project files (the editor's sessions, and what its autosave holds): the
+//! inputs' paths and the edit (placement, light, albedo controls), versioned,
+//! as JSON; never pixels. Also the recent-files list. In the library, not the
+//! editor, so they parse (and are fuzzed) without the `gui` feature.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 
-use super::edit::Edit;
+use crate::edit::Edit;
 use crate::light::LightOrigin;
 
 /// The project format this build writes and reads.
