@@ -15,10 +15,10 @@ use relight::color::Transfer;
 use relight::depth::{DepthEstimator, NormalsIntegratedDepth};
 use relight::harmonize::{apply_edit_image, estimate_edit};
 use relight::intrinsic::{IntrinsicEstimator, RetinexDecomposer};
-use relight::light::{fit_light, valid_pixels, Light};
+use relight::light::{fit_light, valid_pixels, Light, LightOverride};
 use relight::normals::{ClassicalNormals, NormalsEstimator};
 use relight::output::{apply_change, ObjectChange};
-use relight::pipeline::{harmonize, AlbedoMode, LightOverride, Options, Stages};
+use relight::pipeline::{harmonize, no_progress, AlbedoMode, ObjectCrop, Options, Stages};
 use relight::raster::Raster;
 use relight::shading::lambertian_composite;
 
@@ -211,8 +211,16 @@ fn editor_preview(c: &mut Criterion) {
         width: w,
         height: h,
     };
-    let object = relight::pipeline::analyse_object_linear(&Stages::default(), rect, img, mask)
-        .unwrap_or_else(|e| panic!("{e}"));
+    let object = relight::pipeline::analyse_object(
+        &Stages::default(),
+        ObjectCrop {
+            rect,
+            image: img,
+            mask,
+        },
+        no_progress,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     let light = LightEdit::from_light(&Light::new(Vec3::new(0.4, 0.5, 0.77), 1.0, 0.3));
     let lut = SrgbLut::default();
     let albedo = object.intrinsic.albedo.clone();

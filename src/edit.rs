@@ -56,12 +56,14 @@ impl LightEdit {
             .with_colors(self.colors())
     }
 
-    /// The colours of the two terms (for the shadow).
+    /// The colours of the two terms, scaled to unit luminance (DESIGN §1;
+    /// what a light record holds, so an edit and its exported `light.json`
+    /// relight alike; black or invalid is white).
     #[must_use]
     pub fn colors(&self) -> LightColors {
         LightColors {
-            direct: self.color,
-            ambient: self.ambient_color,
+            direct: crate::light::unit_luminance(self.color),
+            ambient: crate::light::unit_luminance(self.ambient_color),
         }
     }
 
@@ -152,6 +154,26 @@ impl AlbedoControls {
         }
     }
 
+    /// The albedo side of a relight under these controls: `harmonizer`'s
+    /// automatic estimate ([`crate::pipeline::auto_albedo_edit`]; the `albedo`
+    /// slot's) with the hand adjustments on top ([`Self::resolve`]). When the
+    /// estimate fails (a network's error), the hand adjustments still apply,
+    /// on the identity, and the error comes back beside the result.
+    #[must_use]
+    pub fn albedo(
+        &self,
+        harmonizer: &dyn crate::harmonize::AlbedoHarmonizer,
+        object: &crate::pipeline::ObjectAnalysis,
+    ) -> (crate::pipeline::AlbedoResult, Option<crate::Error>) {
+        let (estimate, error) =
+            match crate::pipeline::auto_albedo_edit(harmonizer, object, self.auto_strength) {
+                Ok(e) => (e, None),
+                Err(e) => (AlbedoEdit::default(), Some(e)),
+            };
+        let edit = self.resolve(&estimate);
+        (crate::pipeline::apply_albedo(object, estimate, edit), error)
+    }
+
     /// Whether the hand adjustments are all neutral.
     #[must_use]
     pub fn is_neutral(&self) -> bool {
@@ -216,10 +238,13 @@ mod tests {
             ambient_color: [0.0, 0.5, 1.0],
             ..LightEdit::default()
         };
-        // All direct: the light colour; all ambient: the ambient colour.
-        assert_eq!(e.tint(1.0, 0.0), [1.0, 0.5, 0.0]);
-        assert_eq!(e.tint(0.0, 1.0), [0.0, 0.5, 1.0]);
+        // All direct: the light colour; all ambient: the ambient colour
+        // (each at unit luminance, as a light record holds it).
+        let unit = crate::light::unit_luminance;
+        assert_eq!(e.tint(1.0, 0.0), unit([1.0, 0.5, 0.0]));
+        assert_eq!(e.tint(0.0, 1.0), unit([0.0, 0.5, 1.0]));
         assert_eq!(e.tint(0.0, 0.0), [1.0; 3]);
+        assert!((crate::color::luminance(e.colors().direct) - 1.0).abs() < 1e-6);
     }
 
     #[test]

@@ -239,6 +239,64 @@ pub fn check_not_input(out: &Path, inputs: &[&Path]) -> Result<()> {
     Ok(())
 }
 
+/// Output formats of a composite export (the editor's export window).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExportFormat {
+    Png8,
+    Png16,
+    Exr,
+}
+
+impl ExportFormat {
+    /// Label for a format menu.
+    #[must_use]
+    pub fn label(self) -> &'static str {
+        match self {
+            ExportFormat::Png8 => "PNG 8-bit",
+            ExportFormat::Png16 => "PNG 16-bit",
+            ExportFormat::Exr => "EXR (linear float)",
+        }
+    }
+
+    /// File extension.
+    #[must_use]
+    pub fn extension(self) -> &'static str {
+        match self {
+            ExportFormat::Png8 | ExportFormat::Png16 => "png",
+            ExportFormat::Exr => "exr",
+        }
+    }
+}
+
+/// Writes a composite as 8/16-bit PNG or linear EXR (atomically): 8 and 16
+/// bits re-quantize the composite (a float one through `transfer`), EXR
+/// keeps what it holds.
+pub fn write_composite(
+    out: &Raster,
+    path: &Path,
+    format: ExportFormat,
+    transfer: Transfer,
+) -> Result<()> {
+    let raster = match format {
+        ExportFormat::Png8 => {
+            if out.is_float() {
+                Raster::from_linear_u8(&out.to_linear(transfer), transfer)
+            } else {
+                Raster::Rgb8(out.to_dynamic().to_rgb8())
+            }
+        }
+        ExportFormat::Png16 => {
+            if out.is_float() {
+                out.clone()
+            } else {
+                Raster::Rgb16(out.to_dynamic().to_rgb16())
+            }
+        }
+        ExportFormat::Exr => out.clone(),
+    };
+    save_raster(&raster, path, transfer)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -11,6 +11,7 @@
 
 use crate::buffer::{Plane, Rgb};
 use crate::color::luminance;
+use crate::error::Result;
 
 /// Edit parameters, applied in this order: white balance, tone curve, exposure, saturation.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -37,6 +38,54 @@ impl Default for AlbedoEdit {
             saturation: 1.0,
             pivot: 0.5,
         }
+    }
+}
+
+impl AlbedoEdit {
+    /// Reads an edit from JSON text: the edit itself (`{"white_balance": [r,
+    /// g, b], "curve": .., "exposure": .., "saturation": .., "pivot": ..}`)
+    /// or a layer export's `layers.json`, whose `albedo_edit` it is
+    /// (`relight ... --albedo-edit`, to reproduce the editor's albedo).
+    /// Every number must be finite, the gains and the pivot positive, the
+    /// curve within \[0.05, 20\], the saturation within \[0, 100\] and the
+    /// exposure within ±64 stops: anything else is an error, not clamped.
+    pub fn parse(text: &str) -> crate::Result<Self> {
+        let bad = |m: String| crate::Error::Invalid(format!("albedo edit: {m}"));
+        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| bad(e.to_string()))?;
+        let v = v.get("albedo_edit").cloned().unwrap_or(v);
+        let e: AlbedoEdit = serde_json::from_value(v).map_err(|e| bad(e.to_string()))?;
+        let wb_ok = e
+            .white_balance
+            .iter()
+            .all(|g| g.is_finite() && *g > 0.0 && *g < 1e3);
+        if !wb_ok {
+            return Err(bad(format!(
+                "white_balance {:?} must be positive and finite",
+                e.white_balance
+            )));
+        }
+        if !(0.05..=20.0).contains(&e.curve) {
+            return Err(bad(format!("curve {} must lie in [0.05, 20]", e.curve)));
+        }
+        if !(-64.0..=64.0).contains(&e.exposure) {
+            return Err(bad(format!(
+                "exposure {} must lie in [-64, 64] stops",
+                e.exposure
+            )));
+        }
+        if !(0.0..=100.0).contains(&e.saturation) {
+            return Err(bad(format!(
+                "saturation {} must lie in [0, 100]",
+                e.saturation
+            )));
+        }
+        if !(e.pivot.is_finite() && e.pivot > 0.0) {
+            return Err(bad(format!(
+                "pivot {} must be positive and finite",
+                e.pivot
+            )));
+        }
+        Ok(e)
     }
 }
 
@@ -174,10 +223,61 @@ pub fn apply_edit_image(albedo: &Rgb, edit: &AlbedoEdit) -> Rgb {
     albedo.map(|p| apply_edit(p, edit))
 }
 
+/// A method that estimates the object's albedo edit (paper section 3.1)
+/// for [`crate::pipeline::AlbedoMode::Auto`]. The built-in is [`StatisticsHarmonizer`]; the
+/// `albedo` model slot ([`crate::infer`]) plugs in a network.
+pub trait AlbedoHarmonizer: Send + Sync {
+    /// A short name for logs and the status bar.
+    fn name(&self) -> &str;
+    /// The edit for the object selected by the soft `mask` in the working
+    /// crop's albedo `albedo` (linear RGB), moved `strength` in \[0,1\] of the
+    /// way from the identity.
+    fn estimate(&self, albedo: &Rgb, mask: &Plane, strength: f32) -> Result<AlbedoEdit>;
+}
+
+/// Closed-form statistics matching of the object's albedo against its
+/// surroundings in the crop (mask 0) ([`estimate_edit`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StatisticsHarmonizer;
+
+impl AlbedoHarmonizer for StatisticsHarmonizer {
+    fn name(&self) -> &str {
+        "statistics matching"
+    }
+
+    fn estimate(&self, albedo: &Rgb, mask: &Plane, strength: f32) -> Result<AlbedoEdit> {
+        let surround = mask.map(|m| if m <= 0.0 { 1.0 } else { 0.0 });
+        Ok(estimate_edit(albedo, mask, albedo, &surround, strength))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn an_edit_parses_alone_or_from_a_layer_record_and_bad_numbers_are_errors() {
+        let e = AlbedoEdit {
+            exposure: 0.5,
+            ..AlbedoEdit::default()
+        };
+        let text = serde_json::to_string(&e).unwrap();
+        assert_eq!(AlbedoEdit::parse(&text).unwrap(), e);
+        let layers = format!("{{\"crop\": [0, 0, 4, 4], \"albedo_edit\": {text}}}");
+        assert_eq!(AlbedoEdit::parse(&layers).unwrap(), e);
+        for bad in [
+            "",
+            "[]",
+            r#"{"white_balance": [1, 1, 1]}"#,
+            &text.replace("\"curve\":1.0", "\"curve\":0.0"),
+            &text.replace("\"exposure\":0.5", "\"exposure\":1e30"),
+            &text.replace("\"pivot\":0.5", "\"pivot\":-1"),
+            &text.replace("[1.0,1.0,1.0]", "[1.0,0.0,1.0]"),
+        ] {
+            assert!(AlbedoEdit::parse(bad).is_err(), "{bad}");
+        }
+    }
 
     #[test]
     fn identity_edit_changes_nothing() {

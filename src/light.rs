@@ -539,6 +539,115 @@ fn gauss_solve(a: &mut [[f64; 5]; 4], n: usize) -> Option<[f64; 4]> {
     x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
+/// Expresses a light fitted on a separately decomposed background in another
+/// decomposition's shading units. Each decomposition fixes its own scale
+/// (albedo and shading are only defined up to a factor), so the light is
+/// scaled by `k = mean(S) / mean(max(n . l, 0) + c)` over the `valid` pixels
+/// (the object's surroundings in its crop), clamped to [1/4, 4]: the light
+/// then reproduces, on average, that decomposition's own `shading` there.
+/// Unchanged when fewer than [`MIN_FIT_PIXELS`] pixels qualify.
+#[must_use]
+pub fn match_light_scale(
+    light: &Light,
+    normals: &Normals,
+    shading: &Plane,
+    valid: &Plane,
+) -> Light {
+    let (mut predicted, mut observed, mut n) = (0.0f64, 0.0f64, 0usize);
+    for i in 0..valid.data.len() {
+        if valid.data[i] > 0.0 {
+            let nrm = normals.data[i];
+            predicted += f64::from(nrm.dot(light.direction).max(0.0) + light.ambient);
+            observed += f64::from(shading.data[i]);
+            n += 1;
+        }
+    }
+    if n < MIN_FIT_PIXELS || predicted <= 1e-9 {
+        return *light;
+    }
+    let k = ((observed / predicted) as f32).clamp(0.25, 4.0);
+    Light {
+        direction: light.direction * k,
+        ambient: light.ambient * k,
+        ..*light
+    }
+}
+
+/// A light colour scaled to unit luminance (DESIGN §1: the colour changes
+/// the hue, not the strength); negative or non-finite channels count as 0,
+/// and black is white.
+#[must_use]
+pub fn unit_luminance(c: [f32; 3]) -> [f32; 3] {
+    let c = c.map(|v| if v.is_finite() { v.max(0.0) } else { 0.0 });
+    let l = crate::color::luminance(c);
+    if (l - 1.0).abs() < 1e-6 {
+        c // already unit (white stays exactly white)
+    } else if l > 1e-6 && l.is_finite() {
+        c.map(|v| v / l)
+    } else {
+        WHITE
+    }
+}
+
+/// Replaces parts of the estimated light.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LightOverride {
+    /// The light vector `l` (direction scaled by strength).
+    pub direction: Option<Vec3>,
+    /// The directional strength `|l|`, applied after `direction`.
+    pub strength: Option<f32>,
+    /// The ambient term.
+    pub ambient: Option<f32>,
+    /// The directional term's colour (linear RGB, scaled to unit luminance).
+    pub color: Option<[f32; 3]>,
+    /// The ambient term's colour (linear RGB, scaled to unit luminance).
+    pub ambient_color: Option<[f32; 3]>,
+    /// Where the shadow of the object's top should fall, from its foot, in
+    /// units of the object's height (image x right, y down): sets the
+    /// light's direction as the editor's shadow tool does (`--shadow-tip`).
+    pub shadow_tip: Option<glam::Vec2>,
+}
+
+impl LightOverride {
+    /// Where a light with these overrides comes from: any override of the
+    /// direction, strength or ambient makes it the user's
+    /// ([`LightOrigin::Set`]; the network then keeps its level). A colour
+    /// alone does not: the network sees the shading's luminance only.
+    #[must_use]
+    pub fn origin(&self) -> LightOrigin {
+        if self.direction.is_none()
+            && self.strength.is_none()
+            && self.ambient.is_none()
+            && self.shadow_tip.is_none()
+        {
+            LightOrigin::Estimated
+        } else {
+            LightOrigin::Set
+        }
+    }
+
+    /// `light` with the overridden parts replaced.
+    #[must_use]
+    pub fn apply(&self, mut light: Light) -> Light {
+        if let Some(d) = self.direction {
+            light.direction = d;
+        }
+        if let Some(s) = self.strength {
+            light.direction = light.unit_direction() * s.max(0.0);
+        }
+        if let Some(c) = self.ambient {
+            light.ambient = c.max(0.0);
+        }
+        if let Some(c) = self.color {
+            light.color = unit_luminance(c);
+        }
+        if let Some(c) = self.ambient_color {
+            light.ambient_color = unit_luminance(c);
+        }
+        light
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -793,5 +902,65 @@ mod tests {
             serde_json::from_str(&serde_json::to_string(&l.to_json()).unwrap()).unwrap();
         assert_eq!(back.color, [1.2, 0.9, 0.7]);
         assert_eq!(back.ambient_color, [0.8, 1.0, 1.3]);
+    }
+
+    #[test]
+    fn light_scale_matches_the_surroundings() {
+        let (w, h) = (40, 30);
+        let light = Light::new(Vec3::new(0.0, 0.5, 1.0), 0.6, 0.2);
+        let normals = Normals::filled(w, h, Vec3::Z);
+        let predicted = Vec3::Z.dot(light.direction) + light.ambient;
+        let shading = Plane::filled(w, h, 2.0 * predicted);
+        let valid = Plane::filled(w, h, 1.0);
+        let scaled = match_light_scale(&light, &normals, &shading, &valid);
+        assert!((scaled.strength() - 2.0 * light.strength()).abs() < 1e-4);
+        assert!((scaled.ambient - 2.0 * light.ambient).abs() < 1e-5);
+        // Nothing valid: unchanged.
+        let none = Plane::filled(w, h, 0.0);
+        assert_eq!(match_light_scale(&light, &normals, &shading, &none), light);
+    }
+
+    #[test]
+    fn override_replaces_parts() {
+        let est = Light::new(Vec3::new(1.0, 0.0, 1.0), 2.0, 0.3);
+        let o = LightOverride {
+            direction: None,
+            strength: Some(0.5),
+            ambient: Some(0.1),
+            ..Default::default()
+        };
+        let l = o.apply(est);
+        assert!((l.strength() - 0.5).abs() < 1e-6);
+        assert!((l.unit_direction() - est.unit_direction()).length() < 1e-6);
+        assert_eq!(l.ambient, 0.1);
+        let o = LightOverride {
+            direction: Some(Vec3::new(0.0, 0.0, 0.7)),
+            ..Default::default()
+        };
+        assert_eq!(o.apply(est).direction, Vec3::new(0.0, 0.0, 0.7));
+        assert_eq!(LightOverride::default().apply(est), est);
+        assert_eq!(
+            o.origin(),
+            LightOrigin::Set,
+            "any override is the user's light"
+        );
+        let ambient_only = LightOverride {
+            ambient: Some(0.3),
+            ..Default::default()
+        };
+        assert_eq!(ambient_only.origin(), LightOrigin::Set);
+        assert_eq!(LightOverride::default().origin(), LightOrigin::Estimated);
+        // Colours are scaled to unit luminance and leave the origin estimated.
+        let warm = LightOverride {
+            color: Some([2.0, 1.0, 0.5]),
+            ambient_color: Some([0.0, 0.0, 0.0]),
+            ..Default::default()
+        };
+        let l = warm.apply(est);
+        assert!((crate::color::luminance(l.color) - 1.0).abs() < 1e-5);
+        assert!(l.color[0] > l.color[1] && l.color[1] > l.color[2]);
+        assert_eq!(l.ambient_color, WHITE, "black is no colour: white");
+        assert_eq!(l.direction, est.direction);
+        assert_eq!(warm.origin(), LightOrigin::Estimated);
     }
 }

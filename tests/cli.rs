@@ -136,8 +136,7 @@ fn harmonize_writes_output_light_and_layers() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     written.sort();
-    let mut expected: Vec<String> = relight::pipeline::LAYER_FILES
-        .iter()
+    let mut expected: Vec<String> = relight::pipeline::layer_names()
         .map(|f| f.to_string())
         .collect();
     expected.sort();

@@ -256,10 +256,7 @@ fn export_writes_the_composite_and_the_layers() {
     h.get_by_label("Export all layers").click();
     settle(&mut h);
     assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
-    for f in relight::pipeline::LAYER_FILES
-        .iter()
-        .chain([&relight::gui::session::LAYERS_COMPOSITE])
-    {
+    for f in relight::pipeline::layer_names().chain([relight::gui::session::LAYERS_COMPOSITE]) {
         assert!(layers.join(f).is_file(), "missing {f}");
     }
     // No temporary files left behind.
@@ -716,6 +713,113 @@ fn a_killed_editor_is_offered_its_session_and_restores_it() {
 }
 
 /// Resident memory of this process, bytes (Linux; `None` elsewhere).
+/// An editor export and `relight compose` with the same inputs and settings
+/// (placement, light and its colours, albedo controls, shadow, stages) give
+/// the same composite within one 8-bit code value: the editor runs the
+/// library's pipeline, and `--light-from` / `--albedo-edit` read what its
+/// layer export records.
+#[test]
+fn an_editor_export_equals_relight_compose_with_the_same_settings() {
+    use relight::export::ExportFormat;
+    use relight::gui::session::ExportTarget;
+    let dir = tempfile::tempdir().unwrap();
+    let (bg, fg) = soak_inputs(dir.path(), 140);
+    let mut h = harness(EditorApp::new(EditorConfig {
+        background: Some(bg.clone()),
+        object: Some(fg.clone()),
+        ..config()
+    }));
+    settle(&mut h);
+    assert!(h.state().is_ready(), "{:?}", h.state().errors());
+    {
+        let app = h.state_mut();
+        // Colours of unit luminance, as the editor's colour controls and light records keep them.
+        let unit = |c: [f32; 3]| c.map(|v| v / relight::color::luminance(c));
+        app.edit.light = LightEdit {
+            strength: 0.9,
+            ambient: 0.25,
+            color: unit([1.2, 0.95, 0.7]),
+            ambient_color: unit([0.85, 0.95, 1.2]),
+            ..app
+                .edit
+                .light
+                .with_direction(glam::Vec3::new(-0.6, 0.5, 0.6))
+        };
+        app.edit.albedo.exposure = 0.3;
+        app.edit.albedo.saturation = 1.2;
+        app.edit.albedo.temperature = -0.5;
+        app.edit.placement.center[0] -= 40.0;
+    }
+    settle(&mut h);
+    assert_eq!(h.state().light_origin(), LightOrigin::Set);
+    let placement = h.state().edit.placement;
+    let ours = dir.path().join("editor.png");
+    let layers = dir.path().join("layers");
+    h.state_mut().export(ExportTarget::Composite {
+        path: ours.clone(),
+        format: ExportFormat::Png8,
+    });
+    settle(&mut h);
+    h.state_mut().export(ExportTarget::Layers {
+        dir: layers.clone(),
+    });
+    settle(&mut h);
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+
+    let cli = dir.path().join("cli.png");
+    let at = format!("{},{}", placement.center[0], placement.center[1]);
+    let scale = placement.scale.to_string();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_relight"))
+        .args(["compose", "--bg"])
+        .arg(&bg)
+        .arg("--fg")
+        .arg(&fg)
+        .args(["--at", &at, "--scale", &scale, "--light-from"])
+        .arg(layers.join("light.json"))
+        .arg("--albedo-edit")
+        .arg(layers.join("layers.json"))
+        // The editor's test configuration runs the classical stages.
+        .args([
+            "--model",
+            "intrinsic=classical",
+            "--model",
+            "normals=classical",
+            "--model",
+            "depth=classical",
+            "--reshade",
+            "none",
+            "--out",
+        ])
+        .arg(&cli)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let a = image::open(&ours).unwrap().to_rgb8();
+    let b = image::open(&cli).unwrap().to_rgb8();
+    assert_eq!(a.dimensions(), b.dimensions());
+    let (mut worst, mut changed) = (0i32, 0usize);
+    let input = image::open(&bg).unwrap().to_rgb8();
+    for ((p, q), o) in a.pixels().zip(b.pixels()).zip(input.pixels()) {
+        for k in 0..3 {
+            worst = worst.max((i32::from(p.0[k]) - i32::from(q.0[k])).abs());
+        }
+        changed += usize::from(p != o);
+    }
+    assert!(changed > 1000, "the export relit {changed} pixels");
+    assert!(
+        worst <= 1,
+        "editor and CLI differ by {worst} code values ({} pixels by more than 1)",
+        a.pixels()
+            .zip(b.pixels())
+            .filter(|(p, q)| (0..3).any(|k| p.0[k].abs_diff(q.0[k]) > 1))
+            .count()
+    );
+}
+
 fn resident_bytes() -> Option<u64> {
     let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
     let pages: u64 = statm.split_whitespace().nth(1)?.parse().ok()?;
@@ -763,7 +867,8 @@ fn soak_inputs(dir: &Path, shade: u8) -> (PathBuf, PathBuf) {
 #[test]
 #[ignore = "a long soak: cargo test --release --test gui soak -- --ignored --nocapture"]
 fn soak_a_thousand_edits() {
-    use relight::gui::session::{ExportFormat, ExportTarget, Source};
+    use relight::export::ExportFormat;
+    use relight::gui::session::{ExportTarget, Source};
     let dir = tempfile::tempdir().unwrap();
     let inputs = [soak_inputs(dir.path(), 140), soak_inputs(dir.path(), 90)];
     let t_start = Instant::now();

@@ -10,6 +10,7 @@ use std::sync::Arc;
 
 use glam::Vec3;
 use relight::buffer::{Normals, Plane, Rgb};
+use relight::harmonize::AlbedoHarmonizer;
 use relight::infer::adapters::albedo::OnnxHarmonizer;
 use relight::infer::adapters::depth::OnnxDepth;
 use relight::infer::adapters::intrinsic::OnnxIntrinsic;
@@ -23,7 +24,6 @@ use relight::infer::{backend, build_stages, BackendChoice, BackendKind, Model, S
 use relight::intrinsic::IntrinsicEstimator;
 use relight::light::LightOrigin;
 use relight::normals::NormalsEstimator;
-use relight::pipeline::AlbedoHarmonizer;
 use relight::reshade::{NoReshade, ReshadeInput, Reshader};
 
 fn fixture(name: &str) -> PathBuf {

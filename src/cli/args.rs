@@ -141,7 +141,7 @@ pub struct ShadowArgs {
 }
 
 /// Albedo harmonization settings.
-#[derive(Debug, Args, Clone, Copy)]
+#[derive(Debug, Args, Clone)]
 pub struct AlbedoArgs {
     /// How far (0..1) the object's albedo colour statistics move toward the
     /// background's (white balance, tone curve, exposure, saturation).
@@ -150,6 +150,11 @@ pub struct AlbedoArgs {
     /// Leave the object's albedo unchanged (relight only).
     #[arg(long)]
     pub no_albedo: bool,
+    /// Apply this albedo edit instead of estimating one: a JSON edit, or the
+    /// `layers.json` of a layer export (the editor's "Export layers" or
+    /// `--layers`), whose `albedo_edit` reproduces that result's albedo.
+    #[arg(long, value_name = "E.json", conflicts_with = "no_albedo")]
+    pub albedo_edit: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

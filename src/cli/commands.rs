@@ -10,8 +10,9 @@ use relight::compose::{paste, Placement};
 use relight::decode::{check_mask, find_image, load_mask, load_raster, Limits};
 use relight::export::{check_not_input, output_format, save_json, save_raster};
 use relight::infer::{build_stages, Config, StageSetup};
+use relight::light::LightOverride;
 use relight::pipeline::{
-    analyse_scene, harmonize, AlbedoMode, Harmonization, LightOverride, Options, Stages,
+    analyse_scene, harmonize, no_progress, scene_image, AlbedoMode, Harmonization, Options, Stages,
 };
 use relight::raster::Raster;
 use relight::shadow::ShadowSettings;
@@ -120,14 +121,21 @@ fn options(common: &CommonArgs, shadow: &ShadowArgs) -> Options {
     }
 }
 
-fn albedo_mode(a: &AlbedoArgs) -> AlbedoMode {
-    if a.no_albedo {
+fn albedo_mode(a: &AlbedoArgs) -> Result<AlbedoMode> {
+    if let Some(p) = &a.albedo_edit {
+        let text = std::fs::read_to_string(p)
+            .with_context(|| format!("cannot read the albedo edit {}", p.display()))?;
+        let e = relight::harmonize::AlbedoEdit::parse(&text)
+            .with_context(|| format!("bad albedo edit {}", p.display()))?;
+        return Ok(AlbedoMode::Manual(e));
+    }
+    Ok(if a.no_albedo {
         AlbedoMode::Off
     } else {
         AlbedoMode::Auto {
             strength: a.albedo_strength,
         }
-    }
+    })
 }
 
 /// The override from `--light-from` (the whole light), then `--light`,
@@ -162,6 +170,16 @@ fn light_override(l: &LightArgs) -> Result<LightOverride> {
     })
 }
 
+/// The record files a run reads (`--light-from`, `--albedo-edit`): inputs
+/// no output may replace.
+fn records<'a>(light: &'a LightArgs, albedo: &'a AlbedoArgs) -> impl Iterator<Item = &'a Path> {
+    light
+        .light_from
+        .as_deref()
+        .into_iter()
+        .chain(albedo.albedo_edit.as_deref())
+}
+
 /// Checks an image output path before any work: known format, then [`check_destination`].
 fn check_output(out: &Path, inputs: &[&Path]) -> Result<()> {
     output_format(out)?;
@@ -188,7 +206,7 @@ fn check_destination(out: &Path, inputs: &[&Path]) -> Result<()> {
 /// Refuses a `--layers` folder where a layer file would replace an input or
 /// one of the other outputs (DESIGN §7).
 fn check_layers(dir: &Path, inputs: &[&Path], outputs: &[&Path]) -> Result<()> {
-    for name in relight::pipeline::LAYER_FILES {
+    for name in relight::pipeline::layer_names() {
         let layer = dir.join(name);
         check_not_input(&layer, inputs)?;
         if outputs.iter().any(|o| same_destination(o, &layer)) {
@@ -257,7 +275,8 @@ fn run_job(
     opts: &Options,
     verbose: bool,
 ) -> Result<()> {
-    let inputs = [job.bg, job.composite, job.mask];
+    let mut inputs = vec![job.bg, job.composite, job.mask];
+    inputs.extend(records(light, albedo));
     check_output(job.out, &inputs)?;
     if let Some(l) = job.light_json {
         check_destination(l, &inputs)?;
@@ -300,7 +319,7 @@ fn harmonize_and_write(
         composite,
         mask,
         light_override(light)?,
-        albedo_mode(albedo),
+        albedo_mode(albedo)?,
         opts,
     )?;
     let t_run = t0.elapsed();
@@ -468,6 +487,7 @@ fn compose_cmd(a: &ComposeArgs, setup: &StageSetup, verbose: bool) -> Result<()>
     if let Some(m) = &a.mask {
         inputs.push(m);
     }
+    inputs.extend(records(&a.light, &a.albedo));
     check_output(&a.out, &inputs)?;
     if let Some(l) = &a.light_json {
         check_destination(l, &inputs)?;
@@ -540,10 +560,10 @@ fn estimate_light_cmd(a: &EstimateLightArgs, setup: &StageSetup, verbose: bool) 
     let image = load_raster(&a.image, opts.limits)?;
     let stages: &Stages = &setup.stages;
     let scene = match &a.normals {
-        None => analyse_scene(stages, &image, &opts)?,
+        None => analyse_scene(stages, scene_image(&image, &opts), None, no_progress)?,
         Some(np) => {
             let normals = load_normals(np, image.width(), image.height(), opts.limits)?;
-            let mut scene = analyse_scene(stages, &image, &opts)?;
+            let mut scene = analyse_scene(stages, scene_image(&image, &opts), None, no_progress)?;
             let n = resize_normals(&normals, scene.image.width, scene.image.height);
             let fit = relight::light::fit_light(&scene.intrinsic.shading, &n, &scene.valid)
                 .with_context(|| format!("light fit with the given normals: {}", np.display()))?;

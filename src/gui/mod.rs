@@ -11,6 +11,7 @@ pub mod commands;
 pub mod controls;
 pub mod demo;
 pub mod history;
+pub mod jobs;
 pub mod light_sphere;
 pub mod panes;
 pub mod render;

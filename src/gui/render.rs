@@ -1,125 +1,18 @@
-//! The editor's relighting steps, shared by the live preview and the
-//! export so both show the same thing: the library's [`crate::pipeline::relight`]
-//! split in its slow part (the albedo edit, cached) and its fast part
-//! (Lambertian shading and recombination, redone on every drag frame). The
-//! maths is the library's ([`crate::pipeline::recombine_relit`],
-//! [`crate::pipeline::auto_albedo_edit`], [`crate::shading::composite_tint`]);
-//! here are the caching split and the display encoding.
+//! The editor's display side of relighting: the display encoding and the
+//! per-frame live preview (Lambertian shading and recombination for the
+//! dragged light, at the crop's display size, in one pass). Every other
+//! step (albedo edit, re-shading, the full [`crate::pipeline::Relit`] of an
+//! export) is the library's ([`crate::pipeline::relight`](mod@crate::pipeline::relight)).
 
 use eframe::egui::{Color32, ColorImage};
 use rayon::prelude::*;
 
 use crate::buffer::{Plane, Rect, Rgb};
-use crate::compose::blend_rgb;
-use crate::harmonize::{apply_edit_image, AlbedoEdit};
-use crate::pipeline::{
-    auto_albedo_edit, check_refined, recombine_relit, ObjectAnalysis, Relit, StatisticsHarmonizer,
-};
-use crate::reshade::{ReshadeInput, Reshader};
-use crate::shading::{composite_tint, lambertian_composite};
+use crate::pipeline::ObjectAnalysis;
+use crate::shading::composite_tint;
 use crate::shadow::ShadowLayer;
 
-use super::edit::{AlbedoControls, LightEdit};
-
-/// The albedo side of a relight: the automatic estimate, the edit applied,
-/// the edited object albedo and the harmonized composite albedo.
-#[derive(Clone, Debug)]
-pub struct AlbedoResult {
-    /// The automatic estimate (before the hand adjustments).
-    pub estimate: AlbedoEdit,
-    /// The edit applied.
-    pub edit: AlbedoEdit,
-    /// `edit(A)` over the whole crop.
-    pub edited: Rgb,
-    /// `a edit(A) + (1 - a) A`.
-    pub harmonized: Rgb,
-}
-
-/// Estimates and applies the albedo edit for `controls` (the slow part, ~60 ms/MP).
-#[must_use]
-pub fn albedo(object: &ObjectAnalysis, controls: &AlbedoControls) -> AlbedoResult {
-    let a = &object.intrinsic.albedo;
-    // The statistics harmonizer never fails.
-    let estimate =
-        auto_albedo_edit(&StatisticsHarmonizer, object, controls.auto_strength).unwrap_or_default();
-    let edit = controls.resolve(&estimate);
-    let edited = apply_edit_image(a, &edit);
-    let harmonized = blend_rgb(&edited, a, &object.mask);
-    AlbedoResult {
-        estimate,
-        edit,
-        edited,
-        harmonized,
-    }
-}
-
-/// The albedo side for a given edit (the export applies the edit the editor
-/// shows instead of re-estimating it at full resolution).
-#[must_use]
-pub fn albedo_with_edit(object: &ObjectAnalysis, edit: &AlbedoEdit) -> AlbedoResult {
-    let a = &object.intrinsic.albedo;
-    let edited = apply_edit_image(a, edit);
-    let harmonized = blend_rgb(&edited, a, &object.mask);
-    AlbedoResult {
-        estimate: *edit,
-        edit: *edit,
-        edited,
-        harmonized,
-    }
-}
-
-/// The composite's Lambertian shading `S~c` for `light`.
-#[must_use]
-pub fn lambertian(object: &ObjectAnalysis, light: &LightEdit) -> Plane {
-    lambertian_composite(
-        &object.normals,
-        &light.light(),
-        &object.mask,
-        &object.intrinsic.shading,
-    )
-}
-
-/// Runs `reshader` on the Lambertian composite (the network's channels) for a
-/// light that is estimated or the user's (`origin`).
-pub fn reshade(
-    reshader: &dyn Reshader,
-    object: &ObjectAnalysis,
-    lambertian: &Plane,
-    origin: crate::light::LightOrigin,
-) -> crate::Result<Plane> {
-    let rgb = crate::compose::recombine(&object.intrinsic.albedo, lambertian);
-    let refined = reshader.reshade(&ReshadeInput {
-        mask: &object.mask,
-        rgb: &rgb,
-        lambertian,
-        normals: &object.normals,
-        depth: &object.depth,
-        origin,
-    })?;
-    check_refined(reshader.name(), &refined, lambertian)?;
-    Ok(refined)
-}
-
-/// The full [`Relit`] (as `pipeline::relight` returns it) for a refined
-/// shading and the albedo side: [`recombine_relit`]. Used by the export.
-#[must_use]
-pub fn relit(
-    object: &ObjectAnalysis,
-    light: &LightEdit,
-    lambertian: Plane,
-    refined: Plane,
-    albedo: &AlbedoResult,
-) -> Relit {
-    recombine_relit(
-        object,
-        &light.light(),
-        lambertian,
-        refined,
-        albedo.edit,
-        &albedo.edited,
-        albedo.harmonized.clone(),
-    )
-}
+use super::edit::LightEdit;
 
 /// Display encoding: linear light to 8-bit sRGB through a table indexed by
 /// `v` itself (no `powf` or `sqrt` per pixel). 16384 steps: near black,
@@ -364,16 +257,13 @@ pub(crate) mod tests_support {
             &sc.image.map(|p| p.map(|v| v.min(1.0))),
             Transfer::Srgb,
         );
-        crate::pipeline::analyse_object(
-            &Stages::default(),
-            &raster,
-            &sc.mask,
-            &crate::pipeline::Options {
-                max_size: 512,
-                ..Default::default()
-            },
-        )
-        .unwrap()
+        let opts = crate::pipeline::Options {
+            max_size: 512,
+            ..Default::default()
+        };
+        let crop = crate::pipeline::object_crop(&raster, &sc.mask, &opts).unwrap();
+        crate::pipeline::analyse_object(&Stages::default(), crop, crate::pipeline::no_progress)
+            .unwrap()
     }
 }
 
@@ -382,47 +272,10 @@ mod tests {
     use super::tests_support::small_object;
     use super::*;
     use crate::color::Transfer;
-    use crate::pipeline::{relight, AlbedoMode, Stages};
+    use crate::edit::AlbedoControls;
+    use crate::harmonize::StatisticsHarmonizer;
+    use crate::pipeline::{lambertian, recombine_relit};
     use glam::Vec3;
-
-    #[test]
-    fn export_path_equals_the_library_for_white_light() {
-        let object = small_object();
-        let controls = AlbedoControls::default();
-        let light = LightEdit::from_light(&crate::light::Light::new(
-            Vec3::new(-0.6, 0.3, 0.7),
-            1.3,
-            0.15,
-        ));
-        let alb = albedo(&object, &controls);
-        let lam = lambertian(&object, &light);
-        let refined = reshade(
-            &crate::reshade::NoReshade,
-            &object,
-            &lam,
-            crate::light::LightOrigin::Set,
-        )
-        .unwrap();
-        let ours = relit(&object, &light, lam, refined, &alb);
-        let lib = relight(
-            &Stages::default(),
-            &object,
-            &light.light(),
-            crate::light::LightOrigin::Set,
-            AlbedoMode::Manual(alb.edit),
-        )
-        .unwrap();
-        for (a, b) in ours.result.data.iter().zip(&lib.result.data) {
-            for k in 0..3 {
-                assert!((a[k] - b[k]).abs() < 1e-5, "{a:?} {b:?}");
-            }
-        }
-        for (a, b) in ours.ratio.data.iter().zip(&lib.ratio.data) {
-            for k in 0..3 {
-                assert!((a[k] - b[k]).abs() < 1e-4);
-            }
-        }
-    }
 
     #[test]
     fn preview_shows_the_relit_result() {
@@ -435,9 +288,9 @@ mod tests {
                 0.2,
             ))
         };
-        let alb = albedo(&object, &AlbedoControls::default());
-        let lam = lambertian(&object, &light);
-        let r = relit(&object, &light, lam.clone(), lam, &alb);
+        let (alb, _) = AlbedoControls::default().albedo(&StatisticsHarmonizer, &object);
+        let lam = lambertian(&object, &light.light());
+        let r = recombine_relit(&object, &light.light(), lam.clone(), lam, &alb);
         let lut = SrgbLut::default();
         let p = preview(&object, &light, &alb.harmonized, None, 1.0, &lut);
         for (i, px) in p.composite.iter().enumerate() {

@@ -13,19 +13,22 @@ use eframe::egui::{Color32, ColorImage};
 use crate::buffer::{Normals, Plane, Rgb};
 use crate::compose::{paste, Placement};
 use crate::decode::{check_mask, load_mask, load_raster};
+use crate::export::{write_composite, ExportFormat};
+use crate::harmonize::AlbedoEdit;
 use crate::light::Light;
 use crate::pipeline::{
-    analyse_object_steps, analyse_scene_steps, cast_shadow, match_light_scale, object_crop,
-    object_rect, render_full, shadow_geometry, AnalysisStep, Harmonization, ObjectAnalysis,
-    Options, SceneAnalysis, ShadowGeometry, Stages,
+    analyse_object, analyse_scene, cast_shadow, object_crop, relight, render_full, shadow_geometry,
+    AlbedoMode, AnalysisStep, Harmonization, ObjectAnalysis, Options, SceneAnalysis,
+    ShadowGeometry, Stages,
 };
 use crate::raster::Raster;
 use crate::resample::{fit_within, resize_plane, resize_rgb};
+use crate::reshade::NoReshade;
 
 use super::demo;
-use super::edit::{Edit, LightEdit};
+use super::edit::Edit;
 use super::panes::{grey_image, normals_image, rgb_image, Layer};
-use super::render::{self, SrgbLut};
+use super::render::SrgbLut;
 use super::worker::JobContext;
 
 /// Where an input comes from.
@@ -109,7 +112,7 @@ pub struct Placed {
     /// The naive paste at display resolution, and its mask.
     pub composite: Arc<Raster>,
     pub mask: Arc<Plane>,
-    /// The scene's light in the crop's shading units ([`match_light_scale`]).
+    /// The scene's light in the crop's shading units ([`ObjectAnalysis::matched_light`]).
     pub estimate: Light,
     /// Display brightness of the crop's shading.
     pub shading_gain: f32,
@@ -170,7 +173,7 @@ pub fn load_scene(
     };
     drop(linear);
     // Stages 1-3 of the job: decomposition, normals, light fit.
-    let analysis = analyse_scene_steps(stages, small, None, |step| -> Result<()> {
+    let analysis = analyse_scene(stages, small, None, |step| -> Result<()> {
         jc.stage(match step {
             AnalysisStep::Decomposition => 1,
             AnalysisStep::Normals | AnalysisStep::Depth => 2,
@@ -327,14 +330,18 @@ pub fn analyse_placed(
     ) else {
         bail!("the object lies wholly outside the background; drag it back into the frame");
     };
-    let rect = object_rect(&mask, opts.margin)
+    // At display resolution: the crop is analysed at the size it is shown.
+    let display_opts = Options {
+        max_size: usize::MAX,
+        ..*opts
+    };
+    let crop = object_crop(&composite, &mask, &display_opts)
         .context("the object covers no pixel of the background at this placement")?;
-    let image = composite.linear_region(rect, opts.transfer);
-    let crop_mask = mask.crop(rect).map(|a| a.clamp(0.0, 1.0));
-    let analysis = analyse_object_steps(stages, rect, image, crop_mask, |step| -> Result<()> {
+    let rect = crop.rect;
+    let analysis = analyse_object(stages, crop, |step| -> Result<()> {
         Ok(jc.stage(object_stage(step))?)
     })?;
-    let estimate = match_light_scale(&scene.analysis.light, &analysis);
+    let estimate = analysis.matched_light(&scene.analysis.light);
     let display_size = (scene.display.width(), scene.display.height());
     let shadow =
         shadow_geometry(&scene.analysis.normals, display_size, &analysis, false).map(Arc::new);
@@ -396,35 +403,6 @@ pub fn blend_block(img: &mut ColorImage, rect: crate::buffer::Rect, block: &Colo
     }
 }
 
-/// Output formats of the composite export.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ExportFormat {
-    Png8,
-    Png16,
-    Exr,
-}
-
-impl ExportFormat {
-    /// Label in the export window.
-    #[must_use]
-    pub fn label(self) -> &'static str {
-        match self {
-            ExportFormat::Png8 => "PNG 8-bit",
-            ExportFormat::Png16 => "PNG 16-bit",
-            ExportFormat::Exr => "EXR (linear float)",
-        }
-    }
-
-    /// File extension.
-    #[must_use]
-    pub fn extension(self) -> &'static str {
-        match self {
-            ExportFormat::Png8 | ExportFormat::Png16 => "png",
-            ExportFormat::Exr => "exr",
-        }
-    }
-}
-
 /// What to export.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ExportTarget {
@@ -434,7 +412,7 @@ pub enum ExportTarget {
     Layers { dir: PathBuf },
 }
 
-/// File the layer export writes besides [`crate::pipeline::LAYER_FILES`].
+/// File the layer export writes besides [`crate::pipeline::LAYERS`].
 pub const LAYERS_COMPOSITE: &str = "relit.png";
 
 /// Everything an export needs, owned.
@@ -445,8 +423,10 @@ pub struct ExportRequest {
     pub edit: Edit,
     /// Whether the edit's light is the estimate or the user's.
     pub light_origin: crate::light::LightOrigin,
-    /// The albedo edit the editor shows (applied as is, not re-estimated).
-    pub albedo_edit: crate::harmonize::AlbedoEdit,
+    /// The albedo edit the editor shows (applied as is, not re-estimated);
+    /// `None` before the editor has shown one: the edit's controls are then
+    /// resolved on the export's own analysis.
+    pub albedo_edit: Option<AlbedoEdit>,
     pub stages: Stages,
     pub opts: Options,
 }
@@ -471,10 +451,7 @@ pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
             crate::export::check_not_input(path, &input_refs)?;
         }
         ExportTarget::Layers { dir } => {
-            for name in crate::pipeline::LAYER_FILES
-                .iter()
-                .chain([&LAYERS_COMPOSITE])
-            {
+            for name in crate::pipeline::layer_names().chain([LAYERS_COMPOSITE]) {
                 crate::export::check_not_input(&dir.join(name), &input_refs)?;
             }
         }
@@ -490,26 +467,33 @@ pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
     ) else {
         bail!("the object lies wholly outside the background: nothing to export");
     };
-    let (rect, image, crop_mask) =
-        object_crop(&composite, &mask, &req.opts).context("the object covers no pixel")?;
-    let object = analyse_object_steps(&req.stages, rect, image, crop_mask, |step| -> Result<()> {
+    let crop = object_crop(&composite, &mask, &req.opts).context("the object covers no pixel")?;
+    let object = analyse_object(&req.stages, crop, |step| -> Result<()> {
         Ok(jc.stage(object_stage(step))?)
     })?;
     jc.stage(4)?;
-    let light: LightEdit = req.edit.light;
-    let alb = render::albedo_with_edit(&object, &req.albedo_edit);
-    let lam = render::lambertian(&object, &light);
-    let refined = if req.edit.reshading {
-        render::reshade(
-            req.stages.reshader.as_ref(),
-            &object,
-            &lam,
-            req.light_origin,
-        )?
-    } else {
-        lam.clone()
+    let light = req.edit.light.light();
+    let mut stages = req.stages.clone();
+    if !req.edit.reshading {
+        stages.reshader = Arc::new(NoReshade);
+    }
+    let edit = match req.albedo_edit {
+        Some(e) => e,
+        None => {
+            let (a, error) = req.edit.albedo.albedo(stages.albedo.as_ref(), &object);
+            if let Some(e) = error {
+                return Err(anyhow::Error::new(e).context("the albedo estimate failed"));
+            }
+            a.edit
+        }
     };
-    let relit = render::relit(&object, &light, lam, refined, &alb);
+    let relit = relight(
+        &stages,
+        &object,
+        &light,
+        req.light_origin,
+        AlbedoMode::Manual(edit),
+    )?;
     let size = (composite.width(), composite.height());
     let shadow_opts = Options {
         shadow: req.edit.shadow,
@@ -519,7 +503,7 @@ pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
         &req.scene.analysis,
         &object,
         size,
-        &light.light(),
+        &light,
         light.colors(),
         &shadow_opts,
     );
@@ -536,12 +520,12 @@ pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
                 scene: (*req.scene.analysis).clone(),
                 object,
                 relit,
-                light: light.light(),
+                light,
                 light_origin: req.light_origin,
                 shadow,
                 shadow_skipped,
             };
-            h.write_layers(dir, &req.stages)?;
+            h.write_layers(dir, &stages)?;
             write_composite(
                 &h.composite,
                 &dir.join(LAYERS_COMPOSITE),
@@ -551,32 +535,4 @@ pub fn export(jc: &JobContext, req: &ExportRequest) -> Result<PathBuf> {
             Ok(dir.clone())
         }
     }
-}
-
-/// Writes a composite as 8/16-bit PNG or linear EXR (atomically).
-pub fn write_composite(
-    out: &Raster,
-    path: &Path,
-    format: ExportFormat,
-    t: crate::color::Transfer,
-) -> Result<()> {
-    let raster = match format {
-        ExportFormat::Png8 => {
-            if out.is_float() {
-                Raster::from_linear_u8(&out.to_linear(t), t)
-            } else {
-                Raster::Rgb8(out.to_dynamic().to_rgb8())
-            }
-        }
-        ExportFormat::Png16 => {
-            if out.is_float() {
-                out.clone()
-            } else {
-                Raster::Rgb16(out.to_dynamic().to_rgb16())
-            }
-        }
-        ExportFormat::Exr => out.clone(),
-    };
-    crate::export::save_raster(&raster, path, t)?;
-    Ok(())
 }

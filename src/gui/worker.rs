@@ -16,10 +16,9 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use crate::buffer::{Plane, Rgb};
-use crate::pipeline::{ObjectAnalysis, Stages};
+use crate::pipeline::{lambertian, reshade, AlbedoResult, ObjectAnalysis, Stages};
 
 use super::edit::{AlbedoControls, LightEdit};
-use super::render::{self, AlbedoResult};
 
 /// The error of a job the user cancelled.
 #[derive(Debug, thiserror::Error)]
@@ -213,7 +212,8 @@ pub struct ReshadeResult {
     pub reshade_time: Duration,
     /// Time for the whole request (albedo edit when it changed, Lambertian, re-shading).
     pub total_time: Duration,
-    /// An error from the re-shader (the Lambertian shading is used instead).
+    /// An error from the re-shader (the Lambertian shading is used instead)
+    /// or from the albedo estimate (the hand adjustments apply on the identity).
     pub error: Option<String>,
 }
 
@@ -251,7 +251,9 @@ impl ReshadeWorker {
         let _ = std::thread::Builder::new()
             .name("relight: re-shading".into())
             .spawn(move || {
-                let mut cache: Option<(u64, AlbedoControls, Arc<AlbedoResult>)> = None;
+                // The albedo side (and its estimate's error) of the last object and controls.
+                type Cached = (u64, AlbedoControls, Arc<AlbedoResult>, Option<String>);
+                let mut cache: Option<Cached> = None;
                 loop {
                     let req = {
                         let (lock, cv) = &*mb;
@@ -270,19 +272,22 @@ impl ReshadeWorker {
                         }
                     };
                     let t0 = Instant::now();
-                    let albedo = match &cache {
-                        Some((id, c, a)) if *id == req.object_id && *c == req.albedo => a.clone(),
+                    let (albedo, albedo_error) = match &cache {
+                        Some((id, c, a, e)) if *id == req.object_id && *c == req.albedo => {
+                            (a.clone(), e.clone())
+                        }
                         _ => {
-                            let a = Arc::new(render::albedo(&req.object, &req.albedo));
-                            cache = Some((req.object_id, req.albedo, a.clone()));
-                            a
+                            let (a, e) = req.albedo.albedo(stages.albedo.as_ref(), &req.object);
+                            let (a, e) = (Arc::new(a), e.map(|e| format!("albedo: {e}")));
+                            cache = Some((req.object_id, req.albedo, a.clone(), e.clone()));
+                            (a, e)
                         }
                     };
-                    let lam = render::lambertian(&req.object, &req.light);
+                    let lam = lambertian(&req.object, &req.light.light());
                     let t1 = Instant::now();
                     let (refined, reshaded, error) = if req.reshading {
                         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                            render::reshade(stages.reshader.as_ref(), &req.object, &lam, req.origin)
+                            reshade(stages.reshader.as_ref(), &req.object, &lam, req.origin)
                         }));
                         match r {
                             Ok(Ok(p)) => (p, true, None),
@@ -305,7 +310,7 @@ impl ReshadeWorker {
                         reshading_requested: req.reshading,
                         reshade_time,
                         total_time: t0.elapsed(),
-                        error,
+                        error: error.or(albedo_error),
                     };
                     if tx.send(res).is_err() {
                         return;
@@ -435,7 +440,7 @@ mod tests {
         // Most of the ten requests never ran: they were replaced in the mailbox.
         assert!(w.superseded.load(Ordering::Relaxed) >= 5);
         // Refined is the re-shader's output (twice the Lambertian).
-        let lam = render::lambertian(&object, &got.light);
+        let lam = lambertian(&object, &got.light.light());
         assert!((got.refined.data[0] - 2.0 * lam.data[0]).abs() < 1e-5);
     }
 

@@ -9,9 +9,9 @@ use crate::buffer::{Normals, Plane, Rgb};
 use crate::depth::DepthEstimator;
 use crate::error::Result;
 use crate::harmonize::AlbedoEdit;
+use crate::harmonize::AlbedoHarmonizer;
 use crate::intrinsic::{Intrinsic, IntrinsicEstimator};
 use crate::normals::NormalsEstimator;
-use crate::pipeline::AlbedoHarmonizer;
 use crate::reshade::{ReshadeInput, Reshader};
 
 /// A thread-safe list of warnings; clones share the list. Identical

@@ -22,9 +22,10 @@ use super::fallback::{Fallback, Warnings};
 use super::session::Model;
 use super::slots::Slot;
 use crate::depth::DepthEstimator;
+use crate::harmonize::AlbedoHarmonizer;
 use crate::intrinsic::IntrinsicEstimator;
 use crate::normals::NormalsEstimator;
-use crate::pipeline::{AlbedoHarmonizer, Stages};
+use crate::pipeline::Stages;
 use crate::reshade::Reshader;
 
 /// What one slot runs after [`build_stages`].

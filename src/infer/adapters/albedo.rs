@@ -18,7 +18,7 @@ use crate::buffer::{Plane, Rgb};
 use crate::color::luminance;
 use crate::error::{Error, Result};
 use crate::harmonize::AlbedoEdit;
-use crate::pipeline::AlbedoHarmonizer;
+use crate::harmonize::AlbedoHarmonizer;
 use crate::resample::{resize_plane, resize_rgb};
 
 use super::super::slots;

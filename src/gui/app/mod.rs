@@ -1,0 +1,1022 @@
+//! The editor application: its state, the commands it exposes and the frame loop.
+//!
+//! Built from an [`EditorConfig`] without a window, so tests drive it headless
+//! through `egui_kittest` (`EditorApp::ui` is the whole frame). The UI thread
+//! only polls results and runs the per-frame fast path (Lambertian shading +
+//! recombination of the object's crop, a partial texture upload); decoding,
+//! analysis, re-shading and export run in workers ([`super::jobs`]).
+//!
+//! The rest of the app's methods live beside this file, by what they draw or
+//! handle: `panes_ui` (the layer panes and their drags), `preview` (the live
+//! preview and re-shading requests), `status` (menus, status bar, windows),
+//! `input` (commands, shortcuts, dropped files, dialogs) and `recovery`
+//! (autosave and the restore offer).
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use eframe::egui::{
+    self, Color32, ColorImage, Key, Pos2, Rect as ERect, Sense, TextureHandle, TextureOptions, Vec2,
+};
+
+use crate::buffer::{Plane, Rect};
+use crate::compose::Placement;
+use crate::light::LightOrigin;
+use crate::output::union;
+use crate::pipeline::{Options, Stages};
+use crate::shadow::{self, ShadowSettings};
+
+use super::autosave::{self, Autosave, AutosaveRecord, Recovery};
+use super::commands::{self, Command};
+use super::controls::{controls_ui, ControlAction, ControlsInfo};
+use super::edit::{AlbedoControls, Edit, LightEdit};
+use super::history::History;
+use super::jobs::{JobKind, JobOutput, Jobs, LoadIntent};
+use super::panes::{grid_rects, rgb_image, Layer, Placement2d, View};
+use super::project::{absolute, Project, RecentEntry, RecentFiles, RecentKind, PROJECT_VERSION};
+use super::render::{self, SrgbLut};
+use super::session::{
+    self, display_placement, ExportRequest, ExportTarget, ObjectSource, Placed, SceneData, Source,
+};
+use super::worker::{is_cancelled, Job, ReshadeRequest, ReshadeWorker};
+use crate::export::ExportFormat;
+use crate::pipeline::AlbedoResult;
+
+mod input;
+mod panes_ui;
+mod preview;
+mod recovery;
+mod status;
+
+/// How the editor starts.
+#[derive(Clone)]
+pub struct EditorConfig {
+    /// Background photo (`None`: the demo room).
+    pub background: Option<PathBuf>,
+    /// Object photo (`None`: the demo ball).
+    pub object: Option<PathBuf>,
+    /// The object's mask (`None`: its alpha, or `mask.*` beside it).
+    pub mask: Option<PathBuf>,
+    /// A project to open instead of the files above.
+    pub project: Option<PathBuf>,
+    pub stages: Stages,
+    pub options: Options,
+    /// Long side of the display resolution the editor analyses and previews at.
+    pub display_max: usize,
+    /// Size of the generated demo background.
+    pub demo_size: (usize, usize),
+    /// Inference backend shown in the status bar (set by the front end).
+    pub backend_label: String,
+    /// Where the recent-files list lives (`None`: not persisted).
+    pub recent_path: Option<PathBuf>,
+    /// Where the session autosaves (`None`: no autosave, no recovery;
+    /// the binary uses [`Autosave::default_path`]).
+    pub autosave_path: Option<PathBuf>,
+    /// Start with the shadow tool on.
+    pub shadow_tool: bool,
+}
+
+impl Default for EditorConfig {
+    fn default() -> Self {
+        Self {
+            background: None,
+            object: None,
+            mask: None,
+            project: None,
+            stages: Stages::default(),
+            options: Options::default(),
+            display_max: 1600,
+            demo_size: super::demo::DEMO_SIZE,
+            backend_label: "built-in (CPU)".into(),
+            recent_path: None,
+            autosave_path: None,
+            shadow_tool: false,
+        }
+    }
+}
+
+/// Timings the app keeps for the status bar and `--bench-drag`.
+#[derive(Clone, Debug, Default)]
+pub struct Stats {
+    /// Duration of each live-preview update (fast path, incl. texture upload).
+    pub preview_times: Vec<Duration>,
+    /// When the newest refined result was shown, and its generation.
+    pub refined_shown: Option<(u64, Instant)>,
+    /// Time in the re-shader of the last result.
+    pub last_reshade: Option<Duration>,
+    /// Whole worker time of the last result.
+    pub last_worker: Option<Duration>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum DragMode {
+    Object,
+    Pan,
+    /// The shadow tool: the pointer is where the shadow's tip falls.
+    Shadow,
+}
+
+/// The edit and the background, object and mask paths (autosave bookkeeping).
+type AutosaveKey = (Edit, Option<PathBuf>, Option<PathBuf>, Option<PathBuf>);
+
+/// What a re-shading request is for: object, light and its origin, albedo
+/// controls, re-shading switch (a new request when it changes).
+type ReshadeKey = (u64, LightEdit, LightOrigin, AlbedoControls, bool);
+
+/// The newest refined shading from the worker and what it was computed for.
+struct Refined {
+    object_id: u64,
+    light: LightEdit,
+    origin: LightOrigin,
+    reshading: bool,
+    generation: u64,
+    shading: Arc<Plane>,
+}
+
+/// What the live textures currently show (redraw when it changes).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct ShownKey {
+    object_id: u64,
+    light: LightEdit,
+    albedo_gen: u64,
+    refined_gen: u64,
+    shadow: ShadowSettings,
+}
+
+struct ExportUi {
+    open: bool,
+    path: String,
+    format: ExportFormat,
+    layers_dir: String,
+}
+
+/// Long side of the grid the live preview computes the shadow on (display
+/// pixels are then sampled bilinearly from it; the shadow is soft).
+const PREVIEW_SHADOW_GRID: usize = 256;
+
+/// How long placement input must rest before the object is re-analysed and an undo step recorded.
+const SETTLE: Duration = Duration::from_millis(250);
+
+/// The editor.
+pub struct EditorApp {
+    config: EditorConfig,
+    ctx: Option<egui::Context>,
+    started: bool,
+    /// The current edit (what undo restores).
+    pub edit: Edit,
+    history: History<Edit>,
+    scene: Option<Arc<SceneData>>,
+    object: Option<Arc<ObjectSource>>,
+    placed: Option<Placed>,
+    jobs: Jobs,
+    requested_placement: Option<Placement>,
+    next_object_id: u64,
+    reshade: ReshadeWorker,
+    last_request: Option<ReshadeKey>,
+    albedo: Option<(u64, u64, Arc<AlbedoResult>)>,
+    albedo_gen: u64,
+    refined: Option<Refined>,
+    shown: Option<ShownKey>,
+    textures: HashMap<Layer, TextureHandle>,
+    bg_texture: Option<TextureHandle>,
+    fg_texture: Option<TextureHandle>,
+    view: View,
+    maximised: Option<Layer>,
+    errors: Vec<String>,
+    notes: Vec<String>,
+    autosave: Autosave,
+    /// A session that did not end cleanly, offered until restored or discarded.
+    recovery: Option<Box<AutosaveRecord>>,
+    /// The session as first shown (not autosaved until it changes) and as last autosaved.
+    autosave_base: Option<Project>,
+    last_autosaved: Option<Project>,
+    last_autosave_at: Option<Instant>,
+    /// The edit and input paths last found saved (skips building the project each frame).
+    autosave_key: Option<AutosaveKey>,
+    autosave_failed: bool,
+    recent: RecentFiles,
+    export_ui: ExportUi,
+    light_from_estimate: bool,
+    /// The light as last taken from an estimate (None: from a project, the user's).
+    estimated_light: Option<LightEdit>,
+    lut: SrgbLut,
+    composite_at: Option<Placement2d>,
+    sphere_rect: Option<ERect>,
+    drag: Option<DragMode>,
+    last_placement_input: Option<Instant>,
+    last_exported: Option<PathBuf>,
+    /// Timings (preview frames, refined results).
+    pub stats: Stats,
+    shortcuts_open: bool,
+    /// Drags in the composite pane set the light from the shadow's tip.
+    shadow_tool: bool,
+    /// The display region the shadow covered on the last preview (redrawn when it moves).
+    shadow_rect: Option<Rect>,
+}
+
+fn texture_options() -> TextureOptions {
+    TextureOptions {
+        magnification: egui::TextureFilter::Nearest,
+        minification: egui::TextureFilter::Linear,
+        ..TextureOptions::LINEAR
+    }
+}
+
+fn is_project_file(p: &Path) -> bool {
+    p.to_string_lossy().to_ascii_lowercase().ends_with(".json")
+}
+
+fn is_image_file(p: &Path) -> bool {
+    matches!(
+        p.extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref(),
+        Some("png" | "jpg" | "jpeg" | "tif" | "tiff" | "webp" | "exr")
+    )
+}
+
+impl EditorApp {
+    /// An editor that will load `config`'s inputs on its first frame.
+    #[must_use]
+    pub fn new(config: EditorConfig) -> Self {
+        let recent = RecentFiles::load(config.recent_path.clone());
+        let autosave = Autosave::new(config.autosave_path.clone());
+        let reshade = ReshadeWorker::new(config.stages.clone(), None);
+        Self {
+            ctx: None,
+            started: false,
+            edit: Edit::default(),
+            history: History::new(Edit::default()),
+            scene: None,
+            object: None,
+            placed: None,
+            jobs: Jobs::default(),
+            requested_placement: None,
+            next_object_id: 1,
+            reshade,
+            last_request: None,
+            albedo: None,
+            albedo_gen: 0,
+            refined: None,
+            shown: None,
+            textures: HashMap::new(),
+            bg_texture: None,
+            fg_texture: None,
+            view: View::default(),
+            maximised: None,
+            errors: Vec::new(),
+            notes: Vec::new(),
+            autosave,
+            recovery: None,
+            autosave_base: None,
+            last_autosaved: None,
+            last_autosave_at: None,
+            autosave_key: None,
+            autosave_failed: false,
+            recent,
+            export_ui: ExportUi {
+                open: false,
+                path: "composite.png".into(),
+                format: ExportFormat::Png16,
+                layers_dir: "layers".into(),
+            },
+            light_from_estimate: true,
+            estimated_light: None,
+            lut: SrgbLut::default(),
+            composite_at: None,
+            sphere_rect: None,
+            drag: None,
+            last_placement_input: None,
+            last_exported: None,
+            stats: Stats::default(),
+            shortcuts_open: false,
+            shadow_tool: config.shadow_tool,
+            shadow_rect: None,
+            config,
+        }
+    }
+
+    // ----- queries (tests, bench, screenshots) -----
+
+    /// Whether any job runs, the placement waits for analysis, or re-shading is pending.
+    #[must_use]
+    pub fn is_busy(&self) -> bool {
+        self.jobs.any() || self.placement_pending() || self.reshade_pending() || !self.started
+    }
+
+    /// Whether everything is loaded, analysed and shown (the screenshot moment).
+    #[must_use]
+    pub fn is_ready(&self) -> bool {
+        !self.is_busy() && self.scene.is_some() && (self.object.is_none() || self.shown.is_some())
+    }
+
+    fn placement_pending(&self) -> bool {
+        self.scene.is_some()
+            && self.object.is_some()
+            && self.placed.as_ref().map(|p| p.placement) != Some(self.edit.placement)
+            && self.requested_placement != Some(self.edit.placement)
+    }
+
+    fn reshade_pending(&self) -> bool {
+        let Some(p) = &self.placed else { return false };
+        self.last_request != Some(self.reshade_key(p.id))
+            || self.refined.as_ref().map(|r| r.generation) != Some(self.reshade.latest())
+    }
+
+    /// The error messages shown.
+    #[must_use]
+    pub fn errors(&self) -> &[String] {
+        &self.errors
+    }
+
+    /// The estimated light, once the object is analysed.
+    #[must_use]
+    pub fn estimate(&self) -> Option<LightEdit> {
+        self.placed
+            .as_ref()
+            .map(|p| LightEdit::from_light(&p.estimate))
+    }
+
+    /// The loaded background's file (`None`: demo or none).
+    #[must_use]
+    pub fn background_path(&self) -> Option<&Path> {
+        self.scene.as_ref().and_then(|s| s.path.as_deref())
+    }
+
+    /// Whether a background is loaded.
+    #[must_use]
+    pub fn has_scene(&self) -> bool {
+        self.scene.is_some()
+    }
+
+    /// Screen position of the object's centre in the composite pane (last frame).
+    #[must_use]
+    pub fn object_screen_center(&self) -> Option<Pos2> {
+        let (at, scene) = (self.composite_at?, self.scene.as_ref()?);
+        let c = self.edit.placement.center;
+        Some(at.to_screen(Vec2::new(c[0], c[1]) * scene.scale))
+    }
+
+    /// The light sphere's rectangle (last frame).
+    #[must_use]
+    pub fn sphere_rect(&self) -> Option<ERect> {
+        self.sphere_rect
+    }
+
+    /// Size of the object crop the live preview recomputes, `(w, h)`.
+    #[must_use]
+    pub fn preview_size(&self) -> Option<(usize, usize)> {
+        self.placed
+            .as_ref()
+            .map(|p| (p.analysis.rect.width, p.analysis.rect.height))
+    }
+
+    /// Display size of the background.
+    #[must_use]
+    pub fn display_size(&self) -> Option<[usize; 2]> {
+        self.scene.as_ref().map(|s| s.display_size())
+    }
+
+    /// The last export written.
+    #[must_use]
+    pub fn last_exported(&self) -> Option<&Path> {
+        self.last_exported.as_deref()
+    }
+
+    /// Whether the shadow tool is on (drags in the composite pane move the shadow's tip).
+    #[must_use]
+    pub fn shadow_tool(&self) -> bool {
+        self.shadow_tool
+    }
+
+    /// Turns the shadow tool on or off.
+    pub fn set_shadow_tool(&mut self, on: bool) {
+        self.shadow_tool = on;
+    }
+
+    /// Screen position of the object's foot (where the shadow tool's drag
+    /// starts) in the composite pane, last frame; `None` without a ground.
+    #[must_use]
+    pub fn shadow_foot_screen(&self) -> Option<Pos2> {
+        let at = self.composite_at?;
+        let g = self.placed.as_ref()?.shadow.as_ref().ok()?;
+        let f = g.caster.foot();
+        Some(at.to_screen(Vec2::new(f.x, f.y)))
+    }
+
+    /// The display region the shadow darkened on the last preview (`None`: no shadow shown).
+    #[must_use]
+    pub fn shadow_region(&self) -> Option<Rect> {
+        self.shadow_rect
+    }
+
+    /// The reshade generation last sent.
+    #[must_use]
+    pub fn latest_reshade_generation(&self) -> u64 {
+        self.reshade.latest()
+    }
+
+    // ----- commands -----
+
+    fn ctx_clone(&self) -> Option<egui::Context> {
+        self.ctx.clone()
+    }
+
+    /// Opens a background (in a worker); errors are shown and keep the session.
+    pub fn open_background(&mut self, source: Source) {
+        self.load_background(source, LoadIntent::default());
+    }
+
+    fn load_background(&mut self, source: Source, intent: LoadIntent) {
+        let ctx = self.ctx_clone();
+        let (stages, opts) = (self.config.stages.clone(), self.config.options);
+        let (dmax, demo) = (self.config.display_max, self.config.demo_size);
+        let name = match &source {
+            Source::Demo => "Generating the demo room".to_owned(),
+            Source::File { path, .. } => format!("Analysing background {}", file_name(path)),
+        };
+        let job = Job::spawn(name, session::SCENE_STAGES, ctx, move |jc| {
+            let scene = session::load_scene(jc, &source, &stages, &opts, dmax, demo)?;
+            Ok(JobOutput::Scene { scene, intent })
+        });
+        self.jobs.start(JobKind::Scene, job);
+    }
+
+    /// Opens an object (image + optional mask) in a worker.
+    pub fn open_object(&mut self, source: Source) {
+        self.load_object(source, LoadIntent::default());
+    }
+
+    fn load_object(&mut self, source: Source, intent: LoadIntent) {
+        let ctx = self.ctx_clone();
+        let opts = self.config.options;
+        let demo = self.config.demo_size;
+        let name = match &source {
+            Source::Demo => "Generating the demo object".to_owned(),
+            Source::File { path, .. } => format!("Loading object {}", file_name(path)),
+        };
+        let job = Job::spawn(name, session::OBJECT_STAGES, ctx, move |jc| {
+            let object = session::load_object(jc, &source, &opts, demo)?;
+            Ok(JobOutput::Object { object, intent })
+        });
+        self.jobs.start(JobKind::Object, job);
+    }
+
+    /// Opens a mask for the current object's image.
+    pub fn open_mask(&mut self, mask: PathBuf) {
+        match self.object.as_ref().and_then(|o| o.path.clone()) {
+            Some(path) => self.load_object(
+                Source::File {
+                    path,
+                    mask: Some(mask),
+                },
+                LoadIntent {
+                    keep_placement: true,
+                    from_project: false,
+                },
+            ),
+            None => self
+                .errors
+                .push("open an object image first; the demo object has its own alpha".into()),
+        }
+    }
+
+    /// Opens a project file; a malformed one is an error message.
+    pub fn open_project(&mut self, path: &Path) {
+        match Project::load(path) {
+            Ok(p) => {
+                self.apply_project(p);
+                self.recent.push(RecentEntry {
+                    kind: RecentKind::Project,
+                    path: absolute(path),
+                    mask: None,
+                });
+            }
+            Err(e) => self.errors.push(format!("{e:#}")),
+        }
+    }
+
+    /// Opens a project's inputs with its edit.
+    fn apply_project(&mut self, p: Project) {
+        self.edit = p.edit;
+        self.history.reset(self.edit);
+        self.light_from_estimate = false;
+        // The saved light stays the estimate if it was one (same result as before saving).
+        self.estimated_light = (p.light_origin == LightOrigin::Estimated).then_some(p.edit.light);
+        let intent = LoadIntent {
+            keep_placement: true,
+            from_project: true,
+        };
+        let bg = p
+            .background
+            .map_or(Source::Demo, |path| Source::File { path, mask: None });
+        let obj = p.object.map_or(Source::Demo, |path| Source::File {
+            path,
+            mask: p.mask.clone(),
+        });
+        self.load_background(bg, intent);
+        self.load_object(obj, intent);
+    }
+
+    // ----- autosave and recovery -----
+
+    /// The project for the current session.
+    #[must_use]
+    pub fn project(&self) -> Project {
+        Project {
+            version: PROJECT_VERSION,
+            background: self
+                .scene
+                .as_ref()
+                .and_then(|s| s.path.as_deref())
+                .map(absolute),
+            object: self
+                .object
+                .as_ref()
+                .and_then(|o| o.path.as_deref())
+                .map(absolute),
+            mask: self
+                .object
+                .as_ref()
+                .and_then(|o| o.mask_path.as_deref())
+                .map(absolute),
+            edit: self.edit,
+            light_origin: self.light_origin(),
+        }
+    }
+
+    /// Saves the project (atomically); errors are shown.
+    pub fn save_project(&mut self, path: &Path) {
+        let p = self.project();
+        let inputs: Vec<&Path> = [&p.background, &p.object, &p.mask]
+            .into_iter()
+            .flatten()
+            .map(PathBuf::as_path)
+            .collect();
+        let r = crate::export::check_not_input(path, &inputs)
+            .map_err(anyhow::Error::from)
+            .and_then(|()| p.save(path));
+        match r {
+            Ok(()) => {
+                self.notes.push(format!("saved project {}", path.display()));
+                self.recent.push(RecentEntry {
+                    kind: RecentKind::Project,
+                    path: absolute(path),
+                    mask: None,
+                });
+            }
+            Err(e) => self.errors.push(format!("{e:#}")),
+        }
+    }
+
+    /// Starts an export in a worker.
+    pub fn export(&mut self, target: ExportTarget) {
+        let (Some(scene), Some(object)) = (self.scene.clone(), self.object.clone()) else {
+            self.errors
+                .push("nothing to export: open a background and an object".into());
+            return;
+        };
+        // The edit shown; before the first one, the export resolves the controls itself.
+        let albedo_edit = self.albedo.as_ref().map(|(_, _, a)| a.edit);
+        let req = ExportRequest {
+            target,
+            scene,
+            object,
+            edit: self.edit,
+            light_origin: self.light_origin(),
+            albedo_edit,
+            stages: self.config.stages.clone(),
+            opts: self.config.options,
+        };
+        let name = match &req.target {
+            ExportTarget::Composite { path, .. } => format!("Exporting {}", file_name(path)),
+            ExportTarget::Layers { dir } => format!("Exporting layers to {}", dir.display()),
+        };
+        let job = Job::spawn(name, session::EXPORT_STAGES, self.ctx_clone(), move |jc| {
+            Ok(JobOutput::Exported(session::export(jc, &req)?))
+        });
+        self.jobs.start(JobKind::Export, job);
+    }
+
+    /// Undoes one step.
+    pub fn undo(&mut self) {
+        self.history.undo(&mut self.edit);
+    }
+
+    /// Redoes one step.
+    pub fn redo(&mut self) {
+        self.history.redo(&mut self.edit);
+    }
+
+    /// How many undo steps the history holds (bounded by [`super::history::MAX_STEPS`]).
+    #[must_use]
+    pub fn undo_len(&self) -> usize {
+        self.history.undo_len()
+    }
+
+    fn reset_light(&mut self) {
+        if let Some(e) = self.estimate() {
+            // The estimate's colours too (white under the classical Retinex).
+            self.edit.light = e;
+            self.estimated_light = Some(self.edit.light);
+        }
+    }
+
+    fn reshade_key(&self, object_id: u64) -> ReshadeKey {
+        (
+            object_id,
+            self.edit.light,
+            self.light_origin(),
+            self.edit.albedo,
+            self.edit.reshading,
+        )
+    }
+
+    /// Whether the re-shading network is told the light is the estimate
+    /// (its level may be corrected) or the user's (its level is kept): the
+    /// user's once its direction, strength or ambient differ from the value
+    /// last taken from an estimate (moving the object keeps it an estimate;
+    /// undo or "Reset to estimate" make it one again; colours do not count, they
+    /// tint the result outside the network). A project keeps the origin it was saved with.
+    #[must_use]
+    pub fn light_origin(&self) -> LightOrigin {
+        let l = &self.edit.light;
+        match &self.estimated_light {
+            Some(e)
+                if e.direction == l.direction
+                    && e.strength == l.strength
+                    && e.ambient == l.ambient =>
+            {
+                LightOrigin::Estimated
+            }
+            _ => LightOrigin::Set,
+        }
+    }
+
+    fn reset_placement(&mut self) {
+        if let (Some(s), Some(o)) = (&self.scene, &self.object) {
+            self.edit.placement = Placement::default_for(
+                s.full.width(),
+                s.full.height(),
+                o.linear.width,
+                o.linear.height,
+            );
+        }
+    }
+
+    fn cancel_jobs(&mut self) {
+        self.jobs.cancel_all();
+        // Do not restart the analysis that was just cancelled.
+        self.requested_placement = Some(self.edit.placement);
+        self.notes.push("cancelled".into());
+    }
+
+    // ----- the frame -----
+
+    fn start(&mut self, ctx: &egui::Context) {
+        self.started = true;
+        self.ctx = Some(ctx.clone());
+        self.reshade = ReshadeWorker::new(self.config.stages.clone(), Some(ctx.clone()));
+        match self.autosave.check() {
+            Recovery::Nothing => {}
+            Recovery::Offer(r) => self.recovery = Some(r),
+            Recovery::SetAside { message } => self.notes.push(message),
+        }
+        if let Some(p) = self.config.project.clone() {
+            self.open_project(&p);
+            if self.jobs.is_running(JobKind::Scene) {
+                return;
+            }
+        }
+        let bg = self
+            .config
+            .background
+            .clone()
+            .map_or(Source::Demo, |path| Source::File { path, mask: None });
+        let obj = self
+            .config
+            .object
+            .clone()
+            .map_or(Source::Demo, |path| Source::File {
+                path,
+                mask: self.config.mask.clone(),
+            });
+        self.open_background(bg);
+        self.open_object(obj);
+    }
+
+    fn poll_jobs(&mut self, ctx: &egui::Context) {
+        for (kind, result) in self.jobs.poll() {
+            match result {
+                Ok(JobOutput::Scene { scene, intent }) => self.scene_loaded(ctx, scene, intent),
+                Ok(JobOutput::Object { object, intent }) => {
+                    self.object_loaded(ctx, object, intent);
+                }
+                Ok(JobOutput::Placed(placed)) => self.set_placed(ctx, placed),
+                Ok(JobOutput::Exported(path)) => {
+                    self.notes.push(format!("exported {}", path.display()));
+                    self.last_exported = Some(path);
+                }
+                Err(e) if kind == JobKind::Place && !is_cancelled(&e) => {
+                    self.errors.push(format!("{e:#}"));
+                    // Keep the last good analysis; go back to its placement.
+                    if let Some(p) = &self.placed {
+                        self.edit.placement = p.placement;
+                        self.history.rebase(self.edit);
+                    }
+                }
+                Err(e) => self.job_error(e),
+            }
+        }
+        if let Some(res) = self.reshade.poll() {
+            self.stats.last_reshade = res.reshaded.then_some(res.reshade_time);
+            self.stats.last_worker = Some(res.total_time);
+            if let Some(e) = &res.error {
+                self.errors.push(format!(
+                    "re-shading failed, showing the Lambertian shading: {e}"
+                ));
+            }
+            if self.albedo.as_ref().map(|a| (a.0, Arc::as_ptr(&a.2)))
+                != Some((res.object_id, Arc::as_ptr(&res.albedo)))
+            {
+                self.albedo_gen += 1;
+                self.albedo = Some((res.object_id, self.albedo_gen, res.albedo.clone()));
+                self.upload_albedo();
+            }
+            self.refined = Some(Refined {
+                object_id: res.object_id,
+                light: res.light,
+                origin: res.origin,
+                reshading: res.reshading_requested,
+                generation: res.generation,
+                shading: res.refined.clone(),
+            });
+        }
+    }
+
+    fn scene_loaded(&mut self, ctx: &egui::Context, scene: SceneData, intent: LoadIntent) {
+        self.notes.extend(scene.analysis.warnings.iter().cloned());
+        if let Some(p) = &scene.path {
+            self.recent.push(RecentEntry {
+                kind: RecentKind::Background,
+                path: absolute(p),
+                mask: None,
+            });
+        }
+        self.set_scene(ctx, scene, intent);
+    }
+
+    fn object_loaded(&mut self, ctx: &egui::Context, object: ObjectSource, intent: LoadIntent) {
+        if let Some(n) = &object.note {
+            self.notes.push(n.clone());
+        }
+        if let Some(p) = &object.path {
+            self.recent.push(RecentEntry {
+                kind: RecentKind::Object,
+                path: absolute(p),
+                mask: object.mask_path.as_deref().map(absolute),
+            });
+        }
+        self.fg_texture = Some(ctx.load_texture(
+            "relight-object",
+            object.overlay.clone(),
+            TextureOptions::LINEAR,
+        ));
+        self.object = Some(Arc::new(object));
+        self.new_inputs(intent.keep_placement);
+    }
+
+    fn job_error(&mut self, e: anyhow::Error) {
+        if !is_cancelled(&e) {
+            self.errors.push(format!("{e:#}"));
+        }
+    }
+
+    /// New object or background: default placement (unless `keep`: a
+    /// project, a new mask or a same-size background keeps it) and a fresh history.
+    fn new_inputs(&mut self, keep: bool) {
+        if !keep {
+            self.reset_placement();
+        }
+        self.requested_placement = None;
+        self.placed = None;
+        self.shown = None;
+        self.history.reset(self.edit);
+    }
+
+    fn set_scene(&mut self, ctx: &egui::Context, scene: SceneData, intent: LoadIntent) {
+        let opts = texture_options();
+        self.textures.clear();
+        for (layer, img) in &scene.images {
+            self.textures.insert(
+                *layer,
+                ctx.load_texture(layer.texture_name(), img.clone(), opts),
+            );
+        }
+        if let Some(img) = scene.images.get(&Layer::Original) {
+            self.bg_texture = Some(ctx.load_texture("relight-background", img.clone(), opts));
+        }
+        let same_size = self.scene.as_ref().is_some_and(|s| {
+            (s.full.width(), s.full.height()) == (scene.full.width(), scene.full.height())
+        });
+        self.scene = Some(Arc::new(scene));
+        self.new_inputs(same_size || intent.keep_placement);
+        // A project's background keeps the project's light; any other takes the estimate.
+        self.light_from_estimate = !intent.from_project;
+    }
+
+    fn set_placed(&mut self, ctx: &egui::Context, placed: Placed) {
+        let opts = texture_options();
+        for (layer, img) in &placed.images {
+            match self.textures.get_mut(layer) {
+                Some(t) => t.set(img.clone(), opts),
+                None => {
+                    self.textures.insert(
+                        *layer,
+                        ctx.load_texture(layer.texture_name(), img.clone(), opts),
+                    );
+                }
+            }
+        }
+        if self.light_from_estimate {
+            self.light_from_estimate = false;
+            self.edit.light = LightEdit::from_light(&placed.estimate);
+            self.estimated_light = Some(self.edit.light);
+            self.history.rebase(self.edit);
+        }
+        self.placed = Some(Placed {
+            images: HashMap::new(),
+            ..placed
+        });
+        self.shown = None;
+        // The textures were just replaced whole: no old shadow to clear.
+        self.shadow_rect = None;
+    }
+
+    /// Starts the object analysis when the placement changed and settled.
+    fn schedule_analysis(&mut self, gesture: bool) {
+        let (Some(scene), Some(object)) = (self.scene.clone(), self.object.clone()) else {
+            return;
+        };
+        if gesture || self.jobs.is_running(JobKind::Scene) || self.jobs.is_running(JobKind::Object)
+        {
+            return;
+        }
+        let p = self.edit.placement;
+        if self.placed.as_ref().map(|x| x.placement) == Some(p)
+            || self.requested_placement == Some(p)
+        {
+            return;
+        }
+        self.requested_placement = Some(p);
+        let id = self.next_object_id;
+        self.next_object_id += 1;
+        let (stages, opts) = (self.config.stages.clone(), self.config.options);
+        let opts = Options {
+            max_size: self.config.display_max.max(opts.max_size),
+            ..opts
+        };
+        let job = Job::spawn(
+            "Analysing the object",
+            session::PLACE_STAGES,
+            self.ctx_clone(),
+            move |jc| {
+                let placed = session::analyse_placed(jc, id, &scene, &object, p, &stages, &opts)?;
+                Ok(JobOutput::Placed(placed))
+            },
+        );
+        self.jobs.start(JobKind::Place, job);
+    }
+
+    // ----- dialogs (rfd returns None without a portal; nothing happens then) -----
+
+    /// One frame of the whole editor into `ui` (eframe's `App::ui` and the test harness call this).
+    pub fn ui(&mut self, ui: &mut egui::Ui) {
+        let ctx = ui.ctx().clone();
+        if !self.started {
+            self.start(&ctx);
+        }
+        self.poll_jobs(&ctx);
+        self.handle_shortcuts(&ctx);
+
+        egui::Panel::top("relight-menu").show(ui, |ui| self.menu_ui(ui));
+        egui::Panel::bottom("relight-status").show(ui, |ui| self.status_ui(ui));
+        let info = ControlsInfo {
+            estimate: self.estimate(),
+            shading_gain: self.placed.as_ref().map_or(1.0, |p| p.shading_gain),
+            albedo_estimate: self.albedo.as_ref().map(|a| a.2.estimate),
+            has_object: self.object.is_some(),
+            reshader: self.config.stages.reshader.name().to_owned(),
+            light_origin: self.light_origin(),
+            shadow_tool: self.shadow_tool,
+            shadow_note: self.placed.as_ref().map(|p| match &p.shadow {
+                Ok(g) => match g.ground.source {
+                    shadow::GroundSource::Scene => "on the floor under the object".to_owned(),
+                    shadow::GroundSource::Assumed => {
+                        "no floor in the scene's normals: an assumed floor".to_owned()
+                    }
+                },
+                Err(e) => format!("{e}: no shadow"),
+            }),
+        };
+        let mut edit = self.edit;
+        let (actions, sphere) = egui::Panel::right("relight-controls")
+            .resizable(false)
+            .exact_size(290.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical()
+                    .show(ui, |ui| controls_ui(ui, &mut edit, &info))
+                    .inner
+            })
+            .inner;
+        if edit.placement != self.edit.placement {
+            self.last_placement_input = Some(Instant::now());
+        }
+        self.edit = edit;
+        self.sphere_rect = Some(sphere);
+        for a in actions {
+            match a {
+                ControlAction::ResetLight => self.reset_light(),
+                ControlAction::ResetPlacement => self.reset_placement(),
+                ControlAction::ToggleShadowTool => self.shadow_tool = !self.shadow_tool,
+                ControlAction::ResetAlbedo => {
+                    self.edit.albedo = AlbedoControls {
+                        auto: self.edit.albedo.auto,
+                        auto_strength: self.edit.albedo.auto_strength,
+                        ..AlbedoControls::default()
+                    }
+                }
+            }
+        }
+        self.schedule_reshade();
+        self.update_preview();
+        let central = egui::CentralPanel::default()
+            .frame(egui::Frame::new().fill(Color32::from_gray(16)))
+            .show(ui, |ui| {
+                self.panes_ui(ui);
+                ui.max_rect()
+            })
+            .inner;
+        self.handle_dropped_files(&ctx, central);
+        self.drop_overlay(ui, central);
+        self.errors_ui(&ctx);
+        self.recovery_window(&ctx);
+        self.export_window(&ctx);
+        self.shortcuts_window(&ctx);
+
+        // One undo step per gesture; analysis once the placement rests.
+        let resting = self
+            .last_placement_input
+            .is_none_or(|t| t.elapsed() >= SETTLE);
+        let gesture = ctx.input(|i| {
+            i.pointer.any_down()
+                || [
+                    Key::ArrowLeft,
+                    Key::ArrowRight,
+                    Key::ArrowUp,
+                    Key::ArrowDown,
+                ]
+                .iter()
+                .any(|k| i.key_down(*k))
+        }) || !resting;
+        self.history.observe(&self.edit, gesture);
+        self.schedule_analysis(gesture);
+        self.autosave_tick(&ctx, gesture);
+        if self.is_busy() {
+            ctx.request_repaint_after(Duration::from_millis(if resting { 100 } else { 30 }));
+        }
+    }
+}
+
+fn image_dialog() -> rfd::FileDialog {
+    rfd::FileDialog::new().add_filter(
+        "images",
+        &["png", "jpg", "jpeg", "tif", "tiff", "webp", "exr"],
+    )
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name().map_or_else(
+        || p.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
+}
+
+fn crop_image(img: &ColorImage, rect: Rect) -> ColorImage {
+    let w = img.width();
+    let mut px = Vec::with_capacity(rect.width * rect.height);
+    for y in rect.y..rect.y + rect.height {
+        let row = y * w;
+        px.extend_from_slice(&img.pixels[row + rect.x..row + rect.x + rect.width]);
+    }
+    ColorImage::new([rect.width, rect.height], px)
+}
+
+impl eframe::App for EditorApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        EditorApp::ui(self, ui);
+    }
+}

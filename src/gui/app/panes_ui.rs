@@ -1,0 +1,231 @@
+//! The layer panes: layout, drawing, and the drags in the composite pane (object, pan, shadow tool).
+
+#[allow(clippy::wildcard_imports)]
+use super::*;
+
+impl EditorApp {
+    pub(super) fn panes_ui(&mut self, ui: &mut egui::Ui) {
+        let area = ui.available_rect_before_wrap();
+        ui.allocate_rect(area, Sense::hover());
+        let Some(scene) = self.scene.clone() else {
+            ui.put(area, egui::Spinner::new().size(48.0));
+            return;
+        };
+        let size = {
+            let [w, h] = scene.display_size();
+            Vec2::new(w as f32, h as f32)
+        };
+        let layers: Vec<(Layer, ERect)> = match self.maximised {
+            Some(l) => vec![(l, area)],
+            None => Layer::GRID
+                .into_iter()
+                .zip(grid_rects(area, size))
+                .collect(),
+        };
+        self.composite_at = None;
+        for (layer, rect) in layers {
+            self.pane_ui(ui, layer, rect.shrink(2.0), size, &scene);
+        }
+    }
+
+    pub(super) fn pane_ui(
+        &mut self,
+        ui: &mut egui::Ui,
+        layer: Layer,
+        rect: ERect,
+        size: Vec2,
+        scene: &Arc<SceneData>,
+    ) {
+        let id = ui.scope_id().with(("pane", layer));
+        let resp = ui.interact(rect, id, Sense::click_and_drag());
+        resp.widget_info(|| {
+            egui::WidgetInfo::labeled(egui::Role::Image, true, format!("{} pane", layer.name()))
+        });
+        let at = self.view.place(rect, size);
+        if layer == Layer::Composite {
+            self.composite_at = Some(at);
+        }
+        let painter = ui.painter_at(rect);
+        painter.rect_filled(rect, 0.0, Color32::from_gray(24));
+        let uv = ERect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0));
+        let compare =
+            ui.input(|i| i.key_down(commands::COMPARE)) && !ui.ctx().egui_wants_keyboard_input();
+        let object_moved = self.object.is_some()
+            && self.placed.as_ref().map(|p| p.placement) != Some(self.edit.placement);
+        let mut footprint = None;
+        if let Some(o) = &self.object {
+            let dp = display_placement(self.edit.placement, scene.scale);
+            let (x0, y0, w, h) = dp.footprint(o.linear.width, o.linear.height);
+            let r = ERect::from_min_size(
+                at.to_screen(Vec2::new(x0 as f32, y0 as f32)),
+                Vec2::new(w as f32, h as f32) * at.scale,
+            );
+            footprint = Some(r);
+        }
+        let shown_layer = if layer == Layer::Composite && compare {
+            Layer::Original
+        } else {
+            layer
+        };
+        if layer == Layer::Composite && object_moved && !compare {
+            if let Some(t) = &self.bg_texture {
+                painter.image(t.id(), at.image_rect(), uv, Color32::WHITE);
+            }
+            if let (Some(t), Some(r)) = (&self.fg_texture, footprint) {
+                painter.image(t.id(), r, uv, Color32::WHITE);
+            }
+        } else if let Some(t) = self.textures.get(&shown_layer) {
+            painter.image(t.id(), at.image_rect(), uv, Color32::WHITE);
+        }
+        // Title.
+        let title = if shown_layer != layer {
+            "Original (B held)"
+        } else {
+            layer.name()
+        };
+        let galley_pos = rect.left_top() + Vec2::new(6.0, 4.0);
+        painter.rect_filled(
+            ERect::from_min_size(
+                galley_pos - Vec2::new(3.0, 1.0),
+                Vec2::new(8.0 * title.len() as f32 + 8.0, 18.0),
+            ),
+            3.0,
+            Color32::from_black_alpha(150),
+        );
+        painter.text(
+            galley_pos,
+            egui::Align2::LEFT_TOP,
+            title,
+            egui::FontId::proportional(14.0),
+            Color32::WHITE,
+        );
+        if layer == Layer::Composite && (self.jobs.is_running(JobKind::Place) || object_moved) {
+            painter.text(
+                rect.right_top() + Vec2::new(-8.0, 6.0),
+                egui::Align2::RIGHT_TOP,
+                "preview (naive paste) - analysing…",
+                egui::FontId::proportional(13.0),
+                Color32::from_rgb(255, 210, 120),
+            );
+        }
+        if layer == Layer::Composite && self.shadow_tool && !object_moved {
+            self.shadow_tool_overlay(&painter, &at, resp.interact_pointer_pos());
+        }
+        // Interaction.
+        if resp.double_clicked() {
+            self.maximised = if self.maximised.is_some() {
+                None
+            } else {
+                Some(layer)
+            };
+        }
+        let space = ui.input(|i| i.key_down(Key::Space));
+        if resp.drag_started() {
+            let middle = ui.input(|i| i.pointer.middle_down());
+            let on_object = layer == Layer::Composite
+                && !space
+                && !middle
+                && footprint
+                    .zip(resp.interact_pointer_pos())
+                    .is_some_and(|(r, p)| r.contains(p));
+            let shadow_tool = layer == Layer::Composite
+                && self.shadow_tool
+                && !space
+                && !middle
+                && !object_moved
+                && self.placed.as_ref().is_some_and(|p| p.shadow.is_ok());
+            self.drag = Some(if shadow_tool {
+                DragMode::Shadow
+            } else if on_object {
+                DragMode::Object
+            } else {
+                DragMode::Pan
+            });
+        }
+        if resp.dragged() {
+            let delta = resp.drag_delta();
+            match self.drag {
+                Some(DragMode::Object) if layer == Layer::Composite => {
+                    let s = at.scale * scene.scale;
+                    self.edit.placement.center[0] += delta.x / s;
+                    self.edit.placement.center[1] += delta.y / s;
+                    self.last_placement_input = Some(Instant::now());
+                }
+                Some(DragMode::Pan) => self.view.pan(delta, &at),
+                Some(DragMode::Shadow) if layer == Layer::Composite => {
+                    if let Some(pos) = resp.interact_pointer_pos() {
+                        self.drag_shadow_tip(at.to_image(pos));
+                    }
+                }
+                _ => {}
+            }
+        }
+        if resp.drag_stopped() {
+            self.drag = None;
+        }
+        if resp.hovered() {
+            let (scroll, zoom, pos) = ui.input(|i| {
+                (
+                    i.smooth_scroll_delta.y,
+                    i.zoom_delta(),
+                    i.pointer.hover_pos(),
+                )
+            });
+            if let Some(p) = pos {
+                let over_object =
+                    layer == Layer::Composite && footprint.is_some_and(|r| r.contains(p));
+                if scroll != 0.0 && over_object {
+                    let f = (scroll * 0.0015).exp();
+                    self.edit.placement.scale = (self.edit.placement.scale * f).clamp(0.01, 8.0);
+                    self.last_placement_input = Some(Instant::now());
+                } else {
+                    let f = (scroll * 0.0015).exp() * zoom;
+                    if (f - 1.0).abs() > 1e-4 {
+                        self.view.zoom_at(f, p, &at);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Sets the light's direction so the shadow of the object's top falls at
+    /// `tip` (display pixels): azimuth from the direction foot -> tip,
+    /// elevation from its length against the object's height.
+    pub(super) fn drag_shadow_tip(&mut self, tip: Vec2) {
+        let Some(g) = self.placed.as_ref().and_then(|p| p.shadow.as_ref().ok()) else {
+            return;
+        };
+        let foot = g.caster.foot();
+        let offset = glam::Vec2::new(tip.x, tip.y) - foot;
+        if let Some(l) = shadow::light_from_shadow(g.ground.normal, offset, g.caster.height()) {
+            self.edit.light = self.edit.light.with_direction(l);
+        }
+    }
+
+    /// The shadow tool's marks: the object's foot, and while dragging the line to the tip.
+    pub(super) fn shadow_tool_overlay(
+        &self,
+        painter: &egui::Painter,
+        at: &Placement2d,
+        pointer: Option<Pos2>,
+    ) {
+        let Some(foot) = self.shadow_foot_screen() else {
+            return;
+        };
+        let colour = Color32::from_rgb(255, 200, 60);
+        painter.circle_stroke(foot, 6.0, egui::Stroke::new(2.0, colour));
+        if let (Some(DragMode::Shadow), Some(p)) = (self.drag, pointer) {
+            painter.line_segment([foot, p], egui::Stroke::new(2.0, colour));
+            painter.circle_filled(p, 4.0, colour);
+        } else if let Some(g) = self.placed.as_ref().and_then(|p| p.shadow.as_ref().ok()) {
+            // Where the top's shadow falls now.
+            let s = shadow::shadow_step(self.edit.light.light().unit_direction(), g.ground.normal);
+            let f = g.caster.foot() + s * g.caster.height();
+            let tip = at.to_screen(Vec2::new(f.x, f.y));
+            painter.line_segment(
+                [foot, tip],
+                egui::Stroke::new(1.0, colour.gamma_multiply(0.6)),
+            );
+        }
+    }
+}

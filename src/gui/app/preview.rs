@@ -1,0 +1,149 @@
+//! The live preview: re-shading requests, the cached albedo and the per-frame update of the crop's textures.
+
+#[allow(clippy::wildcard_imports)]
+use super::*;
+
+impl EditorApp {
+    /// Sends the re-shading worker the current edit when it changed.
+    pub(super) fn schedule_reshade(&mut self) {
+        let Some(p) = &self.placed else { return };
+        let key = self.reshade_key(p.id);
+        if self.last_request == Some(key) {
+            return;
+        }
+        self.last_request = Some(key);
+        let object = p.analysis.clone();
+        let (id, light, origin, albedo, reshading) = key;
+        self.reshade.request(|generation| ReshadeRequest {
+            generation,
+            object_id: id,
+            object,
+            light,
+            origin,
+            albedo,
+            reshading,
+        });
+    }
+
+    pub(super) fn upload_albedo(&mut self) {
+        let (Some(p), Some(scene), Some((id, _, alb))) = (&self.placed, &self.scene, &self.albedo)
+        else {
+            return;
+        };
+        if *id != p.id {
+            return;
+        }
+        let rect = p.analysis.rect;
+        let Some(base) = scene.images.get(&Layer::HarmonizedAlbedo) else {
+            return;
+        };
+        let mut block = crop_image(base, rect);
+        let full_rect = Rect { x: 0, y: 0, ..rect };
+        session::blend_block(
+            &mut block,
+            full_rect,
+            &rgb_image(&alb.harmonized, &self.lut),
+            &p.analysis.mask,
+        );
+        if let Some(t) = self.textures.get_mut(&Layer::HarmonizedAlbedo) {
+            t.set_partial([rect.x, rect.y], block, texture_options());
+        }
+    }
+
+    /// The fast path: recomputes and uploads the object's crop when the light,
+    /// the albedo or the refined shading changed.
+    pub(super) fn update_preview(&mut self) {
+        let (Some(p), Some(scene)) = (&self.placed, &self.scene) else {
+            return;
+        };
+        let refined = self.refined.as_ref().filter(|r| {
+            r.object_id == p.id
+                && r.light == self.edit.light
+                && r.origin == self.light_origin()
+                && r.reshading == self.edit.reshading
+        });
+        let albedo = self.albedo.as_ref().filter(|a| a.0 == p.id);
+        let key = ShownKey {
+            object_id: p.id,
+            light: self.edit.light,
+            albedo_gen: albedo.map_or(0, |a| a.1),
+            refined_gen: refined.map_or(0, |r| r.generation),
+            shadow: self.edit.shadow,
+        };
+        if self.shown == Some(key) {
+            return;
+        }
+        let t0 = Instant::now();
+        let harmonized = albedo.map_or(&p.analysis.intrinsic.albedo, |a| &a.2.harmonized);
+        let px = render::preview(
+            &p.analysis,
+            &self.edit.light,
+            harmonized,
+            refined.map(|r| r.shading.as_ref()),
+            p.shading_gain,
+            &self.lut,
+        );
+        // The shadow at display resolution, from the same library code as the export.
+        let shadow = p.shadow.as_ref().ok().and_then(|g| {
+            shadow::cast(
+                &g.caster,
+                &g.ground,
+                &self.edit.light.light(),
+                self.edit.light.colors(),
+                self.edit.shadow,
+                (scene.display.width(), scene.display.height()),
+                PREVIEW_SHADOW_GRID,
+            )
+        });
+        let mut region = px.rect;
+        for r in shadow
+            .as_ref()
+            .map(|s| s.extent)
+            .into_iter()
+            .chain(self.shadow_rect)
+        {
+            region = union(region, r);
+        }
+        let (Some(base_c), Some(base_s)) = (
+            scene.images.get(&Layer::Original),
+            scene.images.get(&Layer::Shading),
+        ) else {
+            return;
+        };
+        let imgs = render::preview_region(
+            region,
+            &px,
+            &p.analysis.mask,
+            &render::RegionBase {
+                composite: base_c,
+                shading: base_s,
+            },
+            shadow.as_ref(),
+            &self.lut,
+        );
+        let at = [region.x, region.y];
+        let opts = texture_options();
+        let has_refined = refined.is_some();
+        let mut upload = |layer: Layer, img: ColorImage| {
+            if let Some(t) = self.textures.get_mut(&layer) {
+                t.set_partial(at, img, opts);
+            }
+        };
+        upload(Layer::Composite, imgs.composite);
+        if has_refined {
+            upload(Layer::Refined, imgs.shading.clone());
+        }
+        upload(Layer::Shading, imgs.shading);
+        upload(Layer::Lambertian, imgs.lambertian);
+        upload(Layer::Shadow, imgs.shadow);
+        self.shadow_rect = shadow.map(|s| s.extent);
+        self.shown = Some(key);
+        self.stats.preview_times.push(t0.elapsed());
+        if self.stats.preview_times.len() > 10_000 {
+            self.stats.preview_times.drain(..5_000);
+        }
+        if has_refined {
+            self.stats.refined_shown = Some((key.refined_gen, Instant::now()));
+        }
+    }
+}

@@ -1,0 +1,258 @@
+//! Analysis: the background's layers and light, and the object crop's
+//! layers. Done once per input (and per placement in the editor); every
+//! relight after it reuses the result.
+
+use crate::buffer::{bounding_box, Normals, Plane, Rect, Rgb};
+use crate::error::{Error, Result};
+use crate::intrinsic::Intrinsic;
+use crate::light::{
+    fit_light, fit_light_colors, match_light_scale, valid_pixels, Light, LightColors, LightFit,
+};
+use crate::raster::Raster;
+use crate::resample::{fit_within, resize_plane, resize_rgb};
+
+use super::{Options, Stages};
+
+/// The steps of a scene or object analysis, in order, as reported to a
+/// progress callback (a scene has no depth step, an object no light fit).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AnalysisStep {
+    Decomposition,
+    Normals,
+    Depth,
+    Light,
+}
+
+/// The progress callback of a caller that shows none and never stops early.
+pub fn no_progress(_: AnalysisStep) -> Result<()> {
+    Ok(())
+}
+
+/// The background's intrinsic layers, normals and fitted light, at `light_size`.
+#[derive(Clone, Debug)]
+pub struct SceneAnalysis {
+    pub image: Rgb,
+    pub intrinsic: Intrinsic,
+    pub normals: Normals,
+    /// Pixels that entered the light fit (1) or not (0).
+    pub valid: Plane,
+    /// The fit, or `None` when too few pixels were valid.
+    pub fit: Option<LightFit>,
+    /// The fitted light with the estimated colours, or [`Light::default`]
+    /// when the fit failed.
+    pub light: Light,
+    /// The light's colours estimated from the background's RGB shading
+    /// ([`scene_light_colors`]; white under the classical decomposition).
+    pub colors: LightColors,
+    /// Problems that did not stop the analysis, for the user.
+    pub warnings: Vec<String>,
+}
+
+/// The background in linear light at the size its light is analysed at
+/// (`opts.light_size` on the long side): the input of [`analyse_scene`].
+#[must_use]
+pub fn scene_image(background: &Raster, opts: &Options) -> Rgb {
+    let full = background.to_linear(opts.transfer);
+    let (w, h) = fit_within(full.width, full.height, opts.light_size);
+    resize_rgb(&full, w, h)
+}
+
+/// Analyses a working-size linear background ([`scene_image`]) for its
+/// light; `exclude` masks pixels out of the light fit. `progress(step)` is
+/// called ahead of each step, so a front end can show progress and stop
+/// early: an `Err` from it is returned as is ([`no_progress`] for none).
+pub fn analyse_scene<E: From<Error>>(
+    stages: &Stages,
+    image: Rgb,
+    exclude: Option<&Plane>,
+    mut progress: impl FnMut(AnalysisStep) -> std::result::Result<(), E>,
+) -> std::result::Result<SceneAnalysis, E> {
+    progress(AnalysisStep::Decomposition)?;
+    let intrinsic = stages.intrinsic.decompose(&image)?;
+    progress(AnalysisStep::Normals)?;
+    let normals = stages.normals.scene_normals(&image, &intrinsic.shading)?;
+    progress(AnalysisStep::Light)?;
+    let valid = valid_pixels(&image, exclude);
+    let mut warnings = Vec::new();
+    let (fit, light) = match fit_light(&intrinsic.shading, &normals, &valid) {
+        Ok(fit) => (Some(fit), fit.light),
+        Err(e) => {
+            warnings.push(format!("{e}; using the default light"));
+            (None, Light::default())
+        }
+    };
+    let colors = scene_light_colors(&intrinsic, &normals, &valid, &light);
+    let light = light.with_colors(colors);
+    Ok(SceneAnalysis {
+        image,
+        intrinsic,
+        normals,
+        valid,
+        fit,
+        light,
+        colors,
+        warnings,
+    })
+}
+
+/// The colours of a decomposed scene's `light` from its RGB shading
+/// ([`fit_light_colors`]); white when the decomposition has no colour.
+///
+/// Applied by default (`--light-color white` turns them off). Measured on
+/// the held-out "select" renders, the shipped intrinsic network's colours
+/// are no closer to the true light colours than white (median 11.5° vs
+/// 11.6° for the directional term, 10.7° vs 9.9° ambient, under strongly
+/// coloured lights) and cost the object 0.17 dB of PSNR; but on the shared
+/// photographs white light leaves objects cold in warm scenes (the sunlit
+/// `cone_chair`: the chair turns blue-grey), now that the albedo edit no
+/// longer pulls the object's colour toward its surroundings, and the
+/// estimate there is the sun's warm colour.
+#[must_use]
+pub fn scene_light_colors(
+    intrinsic: &Intrinsic,
+    normals: &Normals,
+    valid: &Plane,
+    light: &Light,
+) -> LightColors {
+    match &intrinsic.tint {
+        Some(tint) => fit_light_colors(&intrinsic.shading, tint, normals, valid, light),
+        None => LightColors::default(),
+    }
+}
+
+/// The object's working crop and its mid-level layers.
+#[derive(Clone, Debug)]
+pub struct ObjectAnalysis {
+    /// The region of the full composite the crop covers.
+    pub rect: Rect,
+    /// The crop at working resolution, linear RGB.
+    pub image: Rgb,
+    /// The soft object mask at working resolution.
+    pub mask: Plane,
+    pub intrinsic: Intrinsic,
+    pub normals: Normals,
+    pub depth: Plane,
+}
+
+impl ObjectAnalysis {
+    /// A light fitted on the separately decomposed background expressed in
+    /// this crop's shading units ([`match_light_scale`] over the object's
+    /// surroundings: mask 0, valid pixels).
+    #[must_use]
+    pub fn matched_light(&self, light: &Light) -> Light {
+        let valid = valid_pixels(&self.image, Some(&self.mask));
+        match_light_scale(light, &self.normals, &self.intrinsic.shading, &valid)
+    }
+}
+
+/// The crop rectangle: the mask's bounding box plus `margin` of its long side (at least 16 px).
+#[must_use]
+pub fn object_rect(mask: &Plane, margin: f32) -> Option<Rect> {
+    let bbox = bounding_box(mask, 0.0)?;
+    let m = ((bbox.width.max(bbox.height) as f32 * margin) as usize).max(16);
+    Some(bbox.expanded(m, mask.width, mask.height))
+}
+
+/// The object's crop of a composite at working resolution, the input of
+/// [`analyse_object`].
+#[derive(Clone, Debug)]
+pub struct ObjectCrop {
+    /// The composite region ([`object_rect`]).
+    pub rect: Rect,
+    /// The crop, linear RGB, fitted within `opts.max_size`.
+    pub image: Rgb,
+    /// The soft mask at the crop's size, clamped to \[0, 1\].
+    pub mask: Plane,
+}
+
+/// The [`ObjectCrop`] of a composite and its full-size `mask` (which must
+/// already have passed [`crate::decode::check_mask`]); `Err` when the mask
+/// selects no pixel.
+pub fn object_crop(composite: &Raster, mask: &Plane, opts: &Options) -> Result<ObjectCrop> {
+    let rect = object_rect(mask, opts.margin)
+        .ok_or_else(|| Error::Invalid("mask selects no pixel".into()))?;
+    let (w, h) = fit_within(rect.width, rect.height, opts.max_size);
+    let image = resize_rgb(&composite.linear_region(rect, opts.transfer), w, h);
+    let mask = resize_plane(&mask.crop(rect), w, h).map(|a| a.clamp(0.0, 1.0));
+    Ok(ObjectCrop { rect, image, mask })
+}
+
+/// Analyses an object crop (decomposition, normals, depth), calling
+/// `progress(step)` ahead of each step like [`analyse_scene`].
+pub fn analyse_object<E: From<Error>>(
+    stages: &Stages,
+    crop: ObjectCrop,
+    mut progress: impl FnMut(AnalysisStep) -> std::result::Result<(), E>,
+) -> std::result::Result<ObjectAnalysis, E> {
+    let ObjectCrop { rect, image, mask } = crop;
+    progress(AnalysisStep::Decomposition)?;
+    let intrinsic = stages.intrinsic.decompose(&image)?;
+    progress(AnalysisStep::Normals)?;
+    let normals = stages
+        .normals
+        .object_normals(&image, &intrinsic.shading, &mask)?;
+    progress(AnalysisStep::Depth)?;
+    let depth = stages.depth.depth(&image, &normals, &mask)?;
+    Ok(ObjectAnalysis {
+        rect,
+        image,
+        mask,
+        intrinsic,
+        normals,
+        depth,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    #[test]
+    fn matched_light_scales_to_the_crops_surroundings() {
+        let (w, h) = (40, 30);
+        let mut mask = Plane::filled(w, h, 0.0);
+        mask.set(20, 15, 1.0);
+        let light = Light::new(Vec3::new(0.0, 0.5, 1.0), 0.6, 0.2);
+        let predicted = Vec3::Z.dot(light.direction) + light.ambient;
+        let shading = Plane::filled(w, h, 2.0 * predicted);
+        let albedo = Rgb::filled(w, h, [0.4 / (2.0 * predicted); 3]);
+        let object = ObjectAnalysis {
+            rect: Rect {
+                x: 0,
+                y: 0,
+                width: w,
+                height: h,
+            },
+            image: Rgb::filled(w, h, [0.4; 3]),
+            mask,
+            intrinsic: Intrinsic::grey(albedo, shading),
+            normals: Normals::filled(w, h, Vec3::Z),
+            depth: Plane::filled(w, h, 0.5),
+        };
+        let scaled = object.matched_light(&light);
+        assert!((scaled.strength() - 2.0 * light.strength()).abs() < 1e-4);
+        // Nothing valid around the object (a black crop): unchanged.
+        let dark = ObjectAnalysis {
+            image: Rgb::filled(w, h, [0.0; 3]),
+            ..object
+        };
+        assert_eq!(dark.matched_light(&light), light);
+    }
+
+    #[test]
+    fn a_progress_error_stops_the_analysis_before_the_step() {
+        let img = Rgb::filled(16, 16, [0.5; 3]);
+        let mut seen = Vec::new();
+        let r = analyse_scene(&Stages::default(), img, None, |s| {
+            seen.push(s);
+            if s == AnalysisStep::Normals {
+                Err(Error::Invalid("stop".into()))
+            } else {
+                Ok(())
+            }
+        });
+        assert!(r.is_err());
+        assert_eq!(seen, [AnalysisStep::Decomposition, AnalysisStep::Normals]);
+    }
+}
