@@ -67,6 +67,11 @@ def main():
              "color": [1.1, 0.98, 0.85], "ambient_color": [0.9, 1.0, 1.2]}
     put("light_json", "light.json", json.dumps(light))
     put("light_json", "old.json", json.dumps({k: light[k] for k in ("direction", "strength", "ambient")}))
+    albedo = {"white_balance": [1.05, 0.98, 0.95], "curve": 1.1, "exposure": 0.3,
+              "saturation": 1.2, "pivot": 0.4}
+    put("albedo_edit", "edit.json", json.dumps(albedo))
+    put("albedo_edit", "layers.json", json.dumps({"crop": {"x": 0, "y": 0, "width": 4, "height": 4},
+                                                  "albedo_edit": albedo, "light_origin": "set"}))
     edit = {
         "placement": {"center": [210.0, 140.0], "scale": 0.8},
         "light": {"direction": [0.3, 0.8, 0.52], "strength": 0.9, "ambient": 0.25,

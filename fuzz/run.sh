@@ -18,7 +18,7 @@ export each=${SECONDS_EACH:-1200}
 export jobs=${JOBS:-2}
 parallel=${PARALLEL:-1}
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(decode_image decode_mask project_file light_json config_toml onnx_model_tract onnx_model_ort)
+[ ${#targets[@]} -gt 0 ] || targets=(decode_image decode_mask project_file light_json albedo_edit config_toml onnx_model_tract onnx_model_ort)
 # ONNX Runtime for onnx_model_ort: the CI's venv (.venv-tools) unless one is set.
 if [ -z "${ORT_DYLIB_PATH:-}" ] && [ -z "${VIRTUAL_ENV:-}" ] && [ -d ../.venv-tools ]; then
   export VIRTUAL_ENV="$PWD/../.venv-tools"

@@ -210,7 +210,9 @@ pub fn apply_edit(p: [f32; 3], edit: &AlbedoEdit) -> [f32; 3] {
     let m = edit.pivot.max(1e-3);
     let mut c = [0, 1, 2].map(|i| {
         let v = (p[i] * edit.white_balance[i]).max(0.0);
-        m * (v / m).powf(edit.curve) * gain
+        // Bounded before the saturation step, so an extreme edit (a steep
+        // curve on a bright pixel) saturates to white instead of inf - inf = NaN.
+        (m * (v / m).powf(edit.curve) * gain).min(1e6)
     });
     let l = luminance(c);
     c = c.map(|v| (l + edit.saturation * (v - l)).clamp(0.0, 1.0));
@@ -266,6 +268,16 @@ mod tests {
         assert_eq!(AlbedoEdit::parse(&text).unwrap(), e);
         let layers = format!("{{\"crop\": [0, 0, 4, 4], \"albedo_edit\": {text}}}");
         assert_eq!(AlbedoEdit::parse(&layers).unwrap(), e);
+        // The most extreme edit that parses still gives finite pixels.
+        let steep = AlbedoEdit {
+            white_balance: [999.0; 3],
+            curve: 20.0,
+            exposure: 64.0,
+            saturation: 100.0,
+            pivot: 1e-9,
+        };
+        let steep = AlbedoEdit::parse(&serde_json::to_string(&steep).unwrap()).unwrap();
+        assert!(apply_edit([1.0, 0.5, 0.0], &steep).iter().all(|v| v.is_finite()));
         for bad in [
             "",
             "[]",
