@@ -37,6 +37,7 @@ run_one() {
     # are not the target's leaks, and it has no coverage instrumentation (the
     # edges counted are relight's and the ort crate's).
     extra=(-detect_leaks=0)
+    export ASAN_OPTIONS="${ASAN_OPTIONS:+$ASAN_OPTIONS:}detect_leaks=0"  # the forked children too
   fi
   mkdir -p "corpus/$t" "artifacts/$t"
   echo "== $t (${each}s, $jobs jobs)" >&2
