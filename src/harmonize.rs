@@ -277,7 +277,9 @@ mod tests {
             pivot: 1e-9,
         };
         let steep = AlbedoEdit::parse(&serde_json::to_string(&steep).unwrap()).unwrap();
-        assert!(apply_edit([1.0, 0.5, 0.0], &steep).iter().all(|v| v.is_finite()));
+        assert!(apply_edit([1.0, 0.5, 0.0], &steep)
+            .iter()
+            .all(|v| v.is_finite()));
         for bad in [
             "",
             "[]",

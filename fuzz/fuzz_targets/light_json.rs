@@ -10,7 +10,11 @@ fuzz_target!(|data: &[u8]| {
     };
     if let Ok(l) = LightJson::parse(text) {
         assert!(l.strength().is_finite() && l.ambient >= 0.0);
-        assert!(l.color.iter().chain(&l.ambient_color).all(|v| v.is_finite() && *v >= 0.0));
+        assert!(l
+            .color
+            .iter()
+            .chain(&l.ambient_color)
+            .all(|v| v.is_finite() && *v >= 0.0));
         let again = serde_json::to_string(&l.to_json()).expect("serialises");
         LightJson::parse(&again).expect("a written light parses");
     }
