@@ -145,6 +145,27 @@ impl ObjectAnalysis {
     }
 }
 
+#[cfg(test)]
+impl ObjectAnalysis {
+    /// A test object: the whole crop, facing the camera (normals `+z`), depth 0.5.
+    pub(crate) fn facing(image: Rgb, mask: Plane, intrinsic: Intrinsic) -> Self {
+        let (w, h) = (mask.width, mask.height);
+        Self {
+            rect: Rect {
+                x: 0,
+                y: 0,
+                width: w,
+                height: h,
+            },
+            image,
+            mask,
+            intrinsic,
+            normals: Normals::filled(w, h, glam::Vec3::Z),
+            depth: Plane::filled(w, h, 0.5),
+        }
+    }
+}
+
 /// The crop rectangle: the mask's bounding box plus `margin` of its long side (at least 16 px).
 #[must_use]
 pub fn object_rect(mask: &Plane, margin: f32) -> Option<Rect> {
@@ -217,19 +238,11 @@ mod tests {
         let predicted = Vec3::Z.dot(light.direction) + light.ambient;
         let shading = Plane::filled(w, h, 2.0 * predicted);
         let albedo = Rgb::filled(w, h, [0.4 / (2.0 * predicted); 3]);
-        let object = ObjectAnalysis {
-            rect: Rect {
-                x: 0,
-                y: 0,
-                width: w,
-                height: h,
-            },
-            image: Rgb::filled(w, h, [0.4; 3]),
+        let object = ObjectAnalysis::facing(
+            Rgb::filled(w, h, [0.4; 3]),
             mask,
-            intrinsic: Intrinsic::grey(albedo, shading),
-            normals: Normals::filled(w, h, Vec3::Z),
-            depth: Plane::filled(w, h, 0.5),
-        };
+            Intrinsic::grey(albedo, shading),
+        );
         let scaled = object.matched_light(&light);
         assert!((scaled.strength() - 2.0 * light.strength()).abs() < 1e-4);
         // Nothing valid around the object (a black crop): unchanged.

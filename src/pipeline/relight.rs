@@ -353,7 +353,6 @@ pub fn light_from_shadow_tip(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::buffer::Rect;
     use crate::harmonize::StatisticsHarmonizer;
     use crate::intrinsic::Intrinsic;
 
@@ -367,19 +366,11 @@ mod tests {
             }
         }
         let image = Rgb::filled(w, h, [0.3, 0.3, 0.3]);
-        let object = ObjectAnalysis {
-            rect: Rect {
-                x: 0,
-                y: 0,
-                width: w,
-                height: h,
-            },
-            image: image.clone(),
-            mask: mask.clone(),
-            intrinsic: Intrinsic::grey(Rgb::filled(w, h, [0.5; 3]), Plane::filled(w, h, 0.6)),
-            normals: Normals::filled(w, h, Vec3::Z),
-            depth: Plane::filled(w, h, 0.5),
-        };
+        let object = ObjectAnalysis::facing(
+            image.clone(),
+            mask.clone(),
+            Intrinsic::grey(Rgb::filled(w, h, [0.5; 3]), Plane::filled(w, h, 0.6)),
+        );
         let c = [1.4, 0.9, 0.6];
         let c = c.map(|v| v / crate::color::luminance(c));
         let warm = Light::new(Vec3::Z, 0.5, 0.1).with_colors(LightColors {
@@ -440,19 +431,11 @@ mod tests {
                 .collect(),
         )
         .unwrap();
-        let mut object = ObjectAnalysis {
-            rect: Rect {
-                x: 0,
-                y: 0,
-                width: w,
-                height: h,
-            },
-            image: albedo.clone(),
+        let mut object = ObjectAnalysis::facing(
+            albedo.clone(),
             mask,
-            intrinsic: Intrinsic::grey(albedo, Plane::filled(w, h, 1.0)),
-            normals: Normals::filled(w, h, Vec3::Z),
-            depth: Plane::filled(w, h, 0.5),
-        };
+            Intrinsic::grey(albedo, Plane::filled(w, h, 1.0)),
+        );
         let grey = auto_albedo_edit(&StatisticsHarmonizer, &object, 1.0).unwrap();
         assert!(grey.white_balance != [1.0; 3], "{grey:?}");
         object.intrinsic.tint = Some(Rgb::filled(w, h, [1.0; 3]));
