@@ -408,6 +408,51 @@ fn snapshot_relit_demo_composite() {
     );
 }
 
+/// Moving the object away and back gives the same panes: the re-analysis
+/// writes only the regions that change, and the old object's crop (and its
+/// shadow) is put back to the scene's pixels, not left behind.
+#[test]
+fn moving_the_object_away_and_back_leaves_nothing_behind() {
+    let mut h = demo_harness();
+    h.state_mut().edit.light = LightEdit::default().with_direction(glam::Vec3::new(-0.6, 0.5, 0.6));
+    settle(&mut h);
+    let panes: Vec<egui::Rect> = ["Albedo", "Shading", "Normals", "Composite"]
+        .iter()
+        .map(|n| h.get_by_label(&format!("{n} pane")).rect())
+        .collect();
+    let shot = |h: &mut Harness<'static, EditorApp>| -> Vec<image::RgbaImage> {
+        let img = h.render().unwrap();
+        panes.iter().map(|&r| crop(&img, r, 1.0)).collect()
+    };
+    let before = shot(&mut h);
+    let home = h.state().edit.placement;
+    let w = h.state().full_size().unwrap()[0] as f32;
+    h.state_mut().edit.placement.center[0] =
+        home.center[0] + if home.center[0] > w / 2.0 { -0.3 } else { 0.3 } * w;
+    settle(&mut h);
+    let away = shot(&mut h);
+    h.state_mut().edit.placement = home;
+    settle(&mut h);
+    let back = shot(&mut h);
+    for (k, ((b, a), r)) in before.iter().zip(&away).zip(&back).enumerate() {
+        let differ = |x: &image::RgbaImage, y: &image::RgbaImage| {
+            x.pixels()
+                .zip(y.pixels())
+                .filter(|(p, q)| (0..3).any(|c| (i32::from(p[c]) - i32::from(q[c])).abs() > 3))
+                .count()
+        };
+        assert!(
+            differ(b, a) > 100,
+            "pane {k}: moving the object changed nothing"
+        );
+        let n = differ(b, r);
+        assert!(
+            n * 1000 <= b.pixels().len(),
+            "pane {k}: {n} pixels differ after moving back"
+        );
+    }
+}
+
 /// Normals and re-shading stages that panic while `fail` is set (else the
 /// classical normals and the pass-through).
 struct Faulty {
@@ -879,6 +924,11 @@ fn soak_a_thousand_edits() {
     }));
     settle(&mut h);
     assert!(h.state().is_ready(), "{:?}", h.state().errors());
+    // The harness draws once per edit, as the editor's painter does every
+    // frame: its lazy renderer otherwise keeps every partial texture update
+    // it was never asked to draw, and a started wgpu renderer queues the
+    // uploads until a submit, so resident memory would measure that pile.
+    h.render().unwrap();
     let (mut longest, mut warm_rss, mut frames) = (Duration::ZERO, None, 0usize);
     let mut rss_series: Vec<f64> = Vec::new();
     let mut rng = 0x2545_f491_4f6c_dd1du64;
@@ -974,6 +1024,7 @@ fn soak_a_thousand_edits() {
         if moves_object || i % 100 == 50 {
             settle(&mut h);
         }
+        h.render().unwrap();
         let app = h.state();
         assert!(app.errors().is_empty(), "edit {i}: {:?}", app.errors());
         assert!(

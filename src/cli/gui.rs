@@ -27,8 +27,13 @@ pub struct GuiArgs {
     pub screenshot: Option<PathBuf>,
     /// Scripted light drag on a 1 MP demo composite; prints frame times and the
     /// latency to the refined result, then exits.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "bench_open")]
     pub bench_drag: bool,
+    /// Time from launch to the first edit (the light draggable on the analysed
+    /// scene) and a re-analysis after moving the object; prints the figures and
+    /// each job's stage timings, then exits. Without --bg/--fg: a 2000x1333 demo.
+    #[arg(long, conflicts_with_all = ["project", "screenshot"])]
+    pub bench_open: bool,
     /// Start with the shadow tool on (drags in the composite pane move the shadow's tip).
     #[arg(long)]
     pub shadow_tool: bool,
@@ -48,6 +53,7 @@ impl GuiArgs {
             project: None,
             screenshot: None,
             bench_drag: false,
+            bench_open: false,
             shadow_tool: false,
             window: [1600.0, 1000.0],
         }
@@ -102,13 +108,24 @@ pub fn run(args: &GuiArgs, setup: &StageSetup, _verbose: bool) -> Result<()> {
         config.project = None;
         config.recent_path = None;
     }
-    if args.bench_drag || args.screenshot.is_some() {
+    if args.bench_open {
+        // The 2000x1333 background unless files are given; nothing persisted.
+        config.demo_size = (2000, 1333);
+        config.recent_path = None;
+    }
+    if args.bench_drag || args.bench_open || args.screenshot.is_some() {
         // Automated runs leave the user's session alone.
         config.autosave_path = None;
     }
     let automation = Automation {
         screenshot: args.screenshot.clone(),
         bench_drag: args.bench_drag,
+        bench_open: args.bench_open.then(|| {
+            super::LAUNCHED
+                .get()
+                .copied()
+                .unwrap_or_else(std::time::Instant::now)
+        }),
     };
     if let Some(text) = run_native(config, automation, args.window)? {
         println!("{text}");

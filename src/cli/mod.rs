@@ -8,13 +8,19 @@ mod gui;
 mod models;
 
 use std::process::ExitCode;
+use std::sync::OnceLock;
+use std::time::Instant;
 
 use clap::Parser;
 
 pub use args::Cli;
 
+/// When the process started (`relight gui --bench-open` times from here).
+static LAUNCHED: OnceLock<Instant> = OnceLock::new();
+
 /// Parses the command line, runs it, and maps errors to exit codes.
 pub fn main() -> ExitCode {
+    LAUNCHED.get_or_init(Instant::now);
     let cli = Cli::parse();
     match commands::run(cli) {
         Ok(()) => ExitCode::SUCCESS,

@@ -34,6 +34,9 @@ pub struct Row {
     pub preview_ms: Vec<f64>,
     pub ui_ms: Vec<f64>,
     pub interval_ms: Vec<f64>,
+    /// eframe's CPU time of the previous frame: UI pass, tessellation and
+    /// paint submission, without the waits for the swapchain and present.
+    pub frame_cpu_ms: Vec<f64>,
     pub refine_latency_ms: f64,
     /// Largest display region the shadow covered during the drag (pixels; 0: no shadow).
     pub shadow_px: usize,
@@ -114,6 +117,7 @@ impl BenchDrag {
                             preview_ms: Vec::new(),
                             ui_ms: Vec::new(),
                             interval_ms: Vec::new(),
+                            frame_cpu_ms: Vec::new(),
                             refine_latency_ms: f64::NAN,
                             shadow_px: 0,
                         });
@@ -156,8 +160,9 @@ impl BenchDrag {
         }
     }
 
-    /// Called after each frame with the UI pass's duration.
-    pub fn after_frame(&mut self, app: &mut EditorApp, ui_time: Duration) {
+    /// Called after each frame with the UI pass's duration and eframe's CPU
+    /// time of the previous frame (`None` headless).
+    pub fn after_frame(&mut self, app: &mut EditorApp, ui_time: Duration, frame_cpu: Option<f32>) {
         let now = Instant::now();
         if let Some(row) = &mut self.current {
             if matches!(self.phase, Phase::Dragging(_)) || self.phase == Phase::WaitRefined {
@@ -165,6 +170,9 @@ impl BenchDrag {
                     row.interval_ms.push((now - prev).as_secs_f64() * 1e3);
                 }
                 row.ui_ms.push(ui_time.as_secs_f64() * 1e3);
+                if let Some(c) = frame_cpu {
+                    row.frame_cpu_ms.push(f64::from(c) * 1e3);
+                }
                 let shadow = app.shadow_region().map_or(0, |r| r.width * r.height);
                 row.shadow_px = row.shadow_px.max(shadow);
             }
@@ -190,6 +198,7 @@ impl BenchDrag {
             // The release frame and the wait afterwards are not drag frames.
             row.ui_ms.truncate(DRAG_FRAMES);
             row.interval_ms.truncate(DRAG_FRAMES.saturating_sub(1));
+            row.frame_cpu_ms.truncate(DRAG_FRAMES);
             self.rows.push(row);
         }
         self.scenario += 1;
@@ -217,11 +226,11 @@ impl BenchDrag {
                 (w * h) as f64 / 1e6
             );
         }
-        s += "| scenario | crop recomputed | shadow region (largest) | live preview per drag frame (mean / p95 / max) | UI pass (mean / p95) | frame interval (mean / p95) | last drag event -> refined result |\n";
-        s += "|---|---|---|---|---|---|---|\n";
+        s += "| scenario | crop recomputed | shadow region (largest) | live preview per drag frame (mean / p95 / max) | UI pass (mean / p95) | frame CPU (mean / p95) | frame interval (mean / p95) | last drag event -> refined result |\n";
+        s += "|---|---|---|---|---|---|---|---|\n";
         for r in &self.rows {
             s += &format!(
-                "| {} | {}x{} ({:.2} MP) | {} | {:.1} / {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} ms |\n",
+                "| {} | {}x{} ({:.2} MP) | {} | {:.1} / {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} ms |\n",
                 r.scenario,
                 r.crop.0,
                 r.crop.1,
@@ -236,6 +245,8 @@ impl BenchDrag {
                 pct(&r.preview_ms, 1.0),
                 mean(&r.ui_ms),
                 pct(&r.ui_ms, 0.95),
+                mean(&r.frame_cpu_ms),
+                pct(&r.frame_cpu_ms, 0.95),
                 mean(&r.interval_ms),
                 pct(&r.interval_ms, 0.95),
                 r.refine_latency_ms

@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use super::session::{ObjectSource, Placed, SceneData};
-use super::worker::Job;
+use super::worker::{Job, JobTiming};
 
 /// The kinds of background job, one running at a time each.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -64,7 +64,12 @@ pub enum JobOutput {
 #[derive(Default)]
 pub struct Jobs {
     slots: [Option<Job<JobOutput>>; 4],
+    /// The stage timings of the last jobs that finished (newest last, at most [`LOG_LEN`]).
+    pub log: Vec<(JobKind, JobTiming)>,
 }
+
+/// Finished jobs the log keeps.
+pub const LOG_LEN: usize = 32;
 
 impl Jobs {
     /// Runs `job` as the job of `kind`, cancelling the one it replaces.
@@ -100,7 +105,12 @@ impl Jobs {
         for kind in JobKind::ALL {
             let slot = &mut self.slots[kind.index()];
             if let Some(r) = slot.as_ref().and_then(Job::poll) {
-                *slot = None;
+                if let Some(job) = slot.take() {
+                    if self.log.len() >= LOG_LEN {
+                        self.log.remove(0);
+                    }
+                    self.log.push((kind, job.timing()));
+                }
                 done.push((kind, r));
             }
         }

@@ -7,6 +7,7 @@
 pub mod app;
 pub mod autosave;
 pub mod bench;
+pub mod bench_open;
 pub mod commands;
 pub mod controls;
 pub mod demo;
@@ -37,6 +38,9 @@ pub struct Automation {
     pub screenshot: Option<PathBuf>,
     /// Run the scripted light drag and print its figures, then close.
     pub bench_drag: bool,
+    /// Time the opening from this instant (the process start) to the first
+    /// edit and a re-analysis, print the figures, then close.
+    pub bench_open: Option<Instant>,
 }
 
 type Outcome = Arc<Mutex<Option<Result<String, String>>>>;
@@ -48,6 +52,7 @@ struct NativeApp {
     screenshot_requested: bool,
     outcome: Outcome,
     bench: Option<bench::BenchDrag>,
+    bench_open: Option<bench_open::BenchOpen>,
     started: Instant,
 }
 
@@ -63,7 +68,7 @@ impl eframe::App for NativeApp {
         }
     }
 
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let t0 = Instant::now();
         self.app.ui(ui);
         let dt = t0.elapsed();
@@ -73,8 +78,24 @@ impl eframe::App for NativeApp {
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
             return;
         }
+        if let Some(b) = &mut self.bench_open {
+            b.after_frame(&mut self.app, dt, frame.info().cpu_usage);
+            if b.done() || b.timed_out() {
+                let table = b.table(&self.app);
+                let r = if b.done() {
+                    Ok(table)
+                } else {
+                    Err(format!("bench timed out\n{table}"))
+                };
+                if let Ok(mut o) = self.outcome.lock() {
+                    *o = Some(r);
+                }
+            }
+            ctx.request_repaint();
+            return;
+        }
         if let Some(b) = &mut self.bench {
-            b.after_frame(&mut self.app, dt);
+            b.after_frame(&mut self.app, dt, frame.info().cpu_usage);
             if b.done() || b.timed_out() {
                 let table = b.table(self.app.display_size());
                 let r = if b.done() {
@@ -153,10 +174,12 @@ pub fn run_native(
         ..Default::default()
     };
     let outcome: Outcome = Arc::new(Mutex::new(None));
-    let automated = automation.screenshot.is_some() || automation.bench_drag;
+    let automated =
+        automation.screenshot.is_some() || automation.bench_drag || automation.bench_open.is_some();
     let native = NativeApp {
         app: EditorApp::new(config),
         bench: automation.bench_drag.then(bench::BenchDrag::default),
+        bench_open: automation.bench_open.map(bench_open::BenchOpen::new),
         automation,
         ready_frames: 0,
         screenshot_requested: false,

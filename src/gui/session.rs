@@ -118,9 +118,26 @@ pub struct Placed {
     pub shading_gain: f32,
     /// Where the object's shadow falls from, in display pixels, or why it casts none.
     pub shadow: std::result::Result<Arc<ShadowGeometry>, crate::shadow::NoShadow>,
-    /// Display images of every layer at display size; the live preview then
-    /// rewrites the crop of the changing ones.
+    /// The `analysis.rect`-sized blocks of the layers the object changes
+    /// (original, composite, mask, albedo, normals, depth), to write over the
+    /// scene's display images; the live preview then rewrites the crop of the
+    /// ones that change with the light.
     pub images: HashMap<Layer, ColorImage>,
+}
+
+/// The `rect` of a display image (clipped to it).
+#[must_use]
+pub fn crop_image(img: &ColorImage, rect: crate::buffer::Rect) -> ColorImage {
+    let w = img.width();
+    let x1 = (rect.x + rect.width).min(w);
+    let y1 = (rect.y + rect.height).min(img.height());
+    let (cw, ch) = (x1.saturating_sub(rect.x), y1.saturating_sub(rect.y));
+    let mut px = Vec::with_capacity(cw * ch);
+    for y in rect.y..rect.y + ch {
+        let row = y * w;
+        px.extend_from_slice(&img.pixels[row + rect.x..row + rect.x + cw]);
+    }
+    ColorImage::new([cw, ch], px)
 }
 
 fn shading_gain(shading: &Plane, weight: Option<&Plane>) -> f32 {
@@ -349,25 +366,31 @@ pub fn analyse_placed(
     let surround = analysis.mask.map(|a| if a <= 0.0 { 1.0 } else { 0.0 });
     let gain = shading_gain(&analysis.intrinsic.shading, Some(&surround));
     let lut = SrgbLut::default();
-    let mut images = scene.images.clone();
-    let original = rgb_image(&composite.to_linear(opts.transfer), &lut);
+    // Crop-sized blocks of the layers the object changes (the app writes
+    // them into its textures; everything outside `rect` is the scene's).
+    let a = &analysis.mask;
+    let mut images = HashMap::new();
+    let original = rgb_image(&analysis.image, &lut);
     images.insert(Layer::Original, original.clone());
     images.insert(Layer::Composite, original);
-    images.insert(Layer::Mask, grey_image(&mask, 1.0, false, &lut));
-    // Static object layers: blended into the background's under the mask.
-    let a = &analysis.mask;
-    let blend_rgb_block = |img: &mut ColorImage, crop: &Rgb| {
-        let bl = rgb_image(crop, &lut);
-        blend_block(img, rect, &bl, a);
+    images.insert(Layer::Mask, grey_image(a, 1.0, false, &lut));
+    let over_scene = |layer: Layer, block: &ColorImage| {
+        scene.images.get(&layer).map(|base| {
+            let mut img = crop_image(base, rect);
+            let at = crate::buffer::Rect { x: 0, y: 0, ..rect };
+            blend_block(&mut img, at, block, a);
+            img
+        })
     };
-    if let Some(img) = images.get_mut(&Layer::Albedo) {
-        blend_rgb_block(img, &analysis.intrinsic.albedo);
-    }
-    if let Some(img) = images.get_mut(&Layer::Normals) {
-        blend_block(img, rect, &normals_image(&analysis.normals), a);
-    }
-    if let Some(img) = images.get_mut(&Layer::Depth) {
-        blend_block(img, rect, &grey_image(&analysis.depth, 1.0, false, &lut), a);
+    let blocks = [
+        (Layer::Albedo, rgb_image(&analysis.intrinsic.albedo, &lut)),
+        (Layer::Normals, normals_image(&analysis.normals)),
+        (Layer::Depth, grey_image(&analysis.depth, 1.0, false, &lut)),
+    ];
+    for (layer, block) in blocks {
+        if let Some(img) = over_scene(layer, &block) {
+            images.insert(layer, img);
+        }
     }
     Ok(Placed {
         id,

@@ -31,6 +31,8 @@ pub struct JobContext {
     stage: Arc<AtomicUsize>,
     cancel: Arc<AtomicBool>,
     ctx: Option<eframe::egui::Context>,
+    /// When each stage was entered (for `--bench-open` and the job log).
+    entered: Arc<Mutex<Vec<(usize, Instant)>>>,
 }
 
 impl JobContext {
@@ -38,6 +40,9 @@ impl JobContext {
     pub fn stage(&self, i: usize) -> Result<(), Cancelled> {
         self.check()?;
         self.stage.store(i, Ordering::Relaxed);
+        if let Ok(mut e) = self.entered.lock() {
+            e.push((i, Instant::now()));
+        }
         if let Some(c) = &self.ctx {
             c.request_repaint();
         }
@@ -64,6 +69,17 @@ pub struct Job<T> {
     cancel: Arc<AtomicBool>,
     rx: Receiver<anyhow::Result<T>>,
     started: Instant,
+    entered: Arc<Mutex<Vec<(usize, Instant)>>>,
+}
+
+/// How long a finished job spent in each stage (the job log, `--bench-open`).
+#[derive(Clone, Debug)]
+pub struct JobTiming {
+    pub name: String,
+    /// From start to result.
+    pub total: Duration,
+    /// Each stage entered, in order, and the time until the next (or the end).
+    pub stages: Vec<(&'static str, Duration)>,
 }
 
 impl<T: Send + 'static> Job<T> {
@@ -77,10 +93,12 @@ impl<T: Send + 'static> Job<T> {
         let (tx, rx) = channel();
         let stage = Arc::new(AtomicUsize::new(0));
         let cancel = Arc::new(AtomicBool::new(false));
+        let entered = Arc::new(Mutex::new(Vec::new()));
         let jc = JobContext {
             stage: stage.clone(),
             cancel: cancel.clone(),
             ctx: ctx.clone(),
+            entered: entered.clone(),
         };
         let name = name.into();
         let spawned = std::thread::Builder::new()
@@ -112,6 +130,7 @@ impl<T: Send + 'static> Job<T> {
                 cancel,
                 rx: rx2,
                 started: Instant::now(),
+                entered,
             };
         }
         Self {
@@ -121,6 +140,27 @@ impl<T: Send + 'static> Job<T> {
             cancel,
             rx,
             started: Instant::now(),
+            entered,
+        }
+    }
+
+    /// The stages' durations so far (a finished job's: all of them).
+    #[must_use]
+    pub fn timing(&self) -> JobTiming {
+        let now = Instant::now();
+        let entered = self.entered.lock().map(|e| e.clone()).unwrap_or_default();
+        let stages = entered
+            .iter()
+            .enumerate()
+            .map(|(k, &(i, t))| {
+                let end = entered.get(k + 1).map_or(now, |n| n.1);
+                (self.stages.get(i).copied().unwrap_or("?"), end - t)
+            })
+            .collect();
+        JobTiming {
+            name: self.name.clone(),
+            total: now - self.started,
+            stages,
         }
     }
 

@@ -214,6 +214,9 @@ pub struct EditorApp {
     shadow_tool: bool,
     /// The display region the shadow covered on the last preview (redrawn when it moves).
     shadow_rect: Option<Rect>,
+    /// The display region where the layer textures differ from the scene's
+    /// images (the object's crops and shadows since the scene was set).
+    dirty: Option<Rect>,
 }
 
 fn texture_options() -> TextureOptions {
@@ -295,6 +298,7 @@ impl EditorApp {
             shortcuts_open: false,
             shadow_tool: config.shadow_tool,
             shadow_rect: None,
+            dirty: None,
             config,
         }
     }
@@ -305,6 +309,23 @@ impl EditorApp {
     #[must_use]
     pub fn is_busy(&self) -> bool {
         self.jobs.any() || self.placement_pending() || self.reshade_pending() || !self.started
+    }
+
+    /// Whether the light can be dragged on the analysed scene: the background
+    /// and the object are analysed and the relit object is on screen (the
+    /// "first edit" moment of `--bench-open`; refinements may still run).
+    #[must_use]
+    pub fn is_editable(&self) -> bool {
+        self.scene.is_some()
+            && (self.object.is_none()
+                || (self.shown.is_some()
+                    && self.placed.as_ref().map(|p| p.placement) == Some(self.edit.placement)))
+    }
+
+    /// Stage timings of the last background jobs that finished, oldest first.
+    #[must_use]
+    pub fn job_log(&self) -> &[(JobKind, super::worker::JobTiming)] {
+        &self.jobs.log
     }
 
     /// Whether everything is loaded, analysed and shown (the screenshot moment).
@@ -372,6 +393,14 @@ impl EditorApp {
         self.placed
             .as_ref()
             .map(|p| (p.analysis.rect.width, p.analysis.rect.height))
+    }
+
+    /// Size of the background as loaded (full resolution).
+    #[must_use]
+    pub fn full_size(&self) -> Option<[usize; 2]> {
+        self.scene
+            .as_ref()
+            .map(|s| [s.full.width(), s.full.height()])
     }
 
     /// Display size of the background.
@@ -715,7 +744,7 @@ impl EditorApp {
                 Ok(JobOutput::Object { object, intent }) => {
                     self.object_loaded(ctx, object, intent);
                 }
-                Ok(JobOutput::Placed(placed)) => self.set_placed(ctx, placed),
+                Ok(JobOutput::Placed(placed)) => self.set_placed(placed),
                 Ok(JobOutput::Exported(path)) => {
                     self.notes.push(format!("exported {}", path.display()));
                     self.last_exported = Some(path);
@@ -810,6 +839,7 @@ impl EditorApp {
     fn set_scene(&mut self, ctx: &egui::Context, scene: SceneData, intent: LoadIntent) {
         let opts = texture_options();
         self.textures.clear();
+        self.dirty = None;
         for (layer, img) in &scene.images {
             self.textures.insert(
                 *layer,
@@ -828,19 +858,22 @@ impl EditorApp {
         self.light_from_estimate = !intent.from_project;
     }
 
-    fn set_placed(&mut self, ctx: &egui::Context, placed: Placed) {
+    fn set_placed(&mut self, placed: Placed) {
+        // Only the regions that change are written: the last object's (and
+        // its shadow's) back to the scene's pixels, then the new object's
+        // crop (a whole-texture upload of every layer cost a frame >50 ms).
+        if let Some(old) = self.dirty.take() {
+            self.restore_region(old);
+        }
+        let rect = placed.analysis.rect;
+        let at = [rect.x, rect.y];
         let opts = texture_options();
         for (layer, img) in &placed.images {
-            match self.textures.get_mut(layer) {
-                Some(t) => t.set(img.clone(), opts),
-                None => {
-                    self.textures.insert(
-                        *layer,
-                        ctx.load_texture(layer.texture_name(), img.clone(), opts),
-                    );
-                }
+            if let Some(t) = self.textures.get_mut(layer) {
+                t.set_partial(at, img.clone(), opts);
             }
         }
+        self.mark_dirty(rect);
         if self.light_from_estimate {
             self.light_from_estimate = false;
             self.edit.light = LightEdit::from_light(&placed.estimate);
@@ -852,8 +885,27 @@ impl EditorApp {
             ..placed
         });
         self.shown = None;
-        // The textures were just replaced whole: no old shadow to clear.
+        // The old shadow's region was restored with the rest.
         self.shadow_rect = None;
+    }
+
+    /// Writes the scene's display pixels back into every layer texture over `r`.
+    fn restore_region(&mut self, r: Rect) {
+        let Some(scene) = &self.scene else { return };
+        let opts = texture_options();
+        for (layer, t) in &mut self.textures {
+            if let Some(base) = scene.images.get(layer) {
+                let block = session::crop_image(base, r);
+                if block.width() > 0 && block.height() > 0 {
+                    t.set_partial([r.x, r.y], block, opts);
+                }
+            }
+        }
+    }
+
+    /// Notes that the textures differ from the scene's images over `r`.
+    pub(super) fn mark_dirty(&mut self, r: Rect) {
+        self.dirty = Some(self.dirty.map_or(r, |d| union(d, r)));
     }
 
     /// Starts the object analysis when the placement changed and settled.
@@ -1003,16 +1055,6 @@ fn file_name(p: &Path) -> String {
         || p.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
     )
-}
-
-fn crop_image(img: &ColorImage, rect: Rect) -> ColorImage {
-    let w = img.width();
-    let mut px = Vec::with_capacity(rect.width * rect.height);
-    for y in rect.y..rect.y + rect.height {
-        let row = y * w;
-        px.extend_from_slice(&img.pixels[row + rect.x..row + rect.x + rect.width]);
-    }
-    ColorImage::new([rect.width, rect.height], px)
 }
 
 impl eframe::App for EditorApp {

@@ -37,7 +37,7 @@ impl EditorApp {
         let Some(base) = scene.images.get(&Layer::HarmonizedAlbedo) else {
             return;
         };
-        let mut block = crop_image(base, rect);
+        let mut block = session::crop_image(base, rect);
         let full_rect = Rect { x: 0, y: 0, ..rect };
         session::blend_block(
             &mut block,
@@ -48,6 +48,7 @@ impl EditorApp {
         if let Some(t) = self.textures.get_mut(&Layer::HarmonizedAlbedo) {
             t.set_partial([rect.x, rect.y], block, texture_options());
         }
+        self.mark_dirty(rect);
     }
 
     /// The fast path: recomputes and uploads the object's crop when the light,
@@ -137,6 +138,7 @@ impl EditorApp {
         upload(Layer::Lambertian, imgs.lambertian);
         upload(Layer::Shadow, imgs.shadow);
         self.shadow_rect = shadow.map(|s| s.extent);
+        self.mark_dirty(region);
         self.shown = Some(key);
         self.stats.preview_times.push(t0.elapsed());
         if self.stats.preview_times.len() > 10_000 {
