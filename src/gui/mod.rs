@@ -78,34 +78,23 @@ impl eframe::App for NativeApp {
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
             return;
         }
-        if let Some(b) = &mut self.bench_open {
-            b.after_frame(&mut self.app, dt, frame.info().cpu_usage);
-            if b.done() || b.timed_out() {
-                let table = b.table(&self.app);
-                let r = if b.done() {
-                    Ok(table)
-                } else {
-                    Err(format!("bench timed out\n{table}"))
-                };
-                if let Ok(mut o) = self.outcome.lock() {
-                    *o = Some(r);
-                }
-            }
-            ctx.request_repaint();
-            return;
-        }
-        if let Some(b) = &mut self.bench {
-            b.after_frame(&mut self.app, dt, frame.info().cpu_usage);
-            if b.done() || b.timed_out() {
-                let table = b.table(self.app.display_size());
-                let r = if b.done() {
-                    Ok(table)
-                } else {
-                    Err(format!("bench timed out\n{table}"))
-                };
-                if let Ok(mut o) = self.outcome.lock() {
-                    *o = Some(r);
-                }
+        let cpu = frame.info().cpu_usage;
+        let bench = if let Some(b) = &mut self.bench_open {
+            b.after_frame(&mut self.app, dt, cpu);
+            Some(bench_outcome(b.done(), b.timed_out(), || {
+                b.table(&self.app)
+            }))
+        } else if let Some(b) = &mut self.bench {
+            b.after_frame(&mut self.app, dt, cpu);
+            Some(bench_outcome(b.done(), b.timed_out(), || {
+                b.table(self.app.display_size())
+            }))
+        } else {
+            None
+        };
+        if let Some(result) = bench {
+            if let (Some(r), Ok(mut o)) = (result, self.outcome.lock()) {
+                *o = Some(r);
             }
             ctx.request_repaint();
             return;
@@ -137,6 +126,22 @@ impl eframe::App for NativeApp {
             }
             ctx.request_repaint_after(Duration::from_millis(50));
         }
+    }
+}
+
+/// A bench's outcome: its table once done, an error with the table so far
+/// once timed out, nothing while it runs.
+fn bench_outcome(
+    done: bool,
+    timed_out: bool,
+    table: impl FnOnce() -> String,
+) -> Option<Result<String, String>> {
+    if done {
+        Some(Ok(table()))
+    } else if timed_out {
+        Some(Err(format!("bench timed out\n{}", table())))
+    } else {
+        None
     }
 }
 

@@ -374,22 +374,14 @@ pub fn analyse_placed(
     images.insert(Layer::Original, original.clone());
     images.insert(Layer::Composite, original);
     images.insert(Layer::Mask, grey_image(a, 1.0, false, &lut));
-    let over_scene = |layer: Layer, block: &ColorImage| {
-        scene.images.get(&layer).map(|base| {
-            let mut img = crop_image(base, rect);
-            let at = crate::buffer::Rect { x: 0, y: 0, ..rect };
-            blend_block(&mut img, at, block, a);
-            img
-        })
-    };
     let blocks = [
         (Layer::Albedo, rgb_image(&analysis.intrinsic.albedo, &lut)),
         (Layer::Normals, normals_image(&analysis.normals)),
         (Layer::Depth, grey_image(&analysis.depth, 1.0, false, &lut)),
     ];
     for (layer, block) in blocks {
-        if let Some(img) = over_scene(layer, &block) {
-            images.insert(layer, img);
+        if let Some(base) = scene.images.get(&layer) {
+            images.insert(layer, blend_over(base, rect, &block, a));
         }
     }
     Ok(Placed {
@@ -403,6 +395,21 @@ pub fn analyse_placed(
         shadow,
         images,
     })
+}
+
+/// The `rect` of a display image with `block` blended over it under the
+/// crop's mask `a` (an object layer over the scene's, ready to upload at `rect`).
+#[must_use]
+pub fn blend_over(
+    base: &ColorImage,
+    rect: crate::buffer::Rect,
+    block: &ColorImage,
+    a: &Plane,
+) -> ColorImage {
+    let mut img = crop_image(base, rect);
+    let at = crate::buffer::Rect { x: 0, y: 0, ..rect };
+    blend_block(&mut img, at, block, a);
+    img
 }
 
 /// `img[rect] = a block + (1 - a) img[rect]` (display values, for layer views).

@@ -37,11 +37,9 @@ impl EditorApp {
         let Some(base) = scene.images.get(&Layer::HarmonizedAlbedo) else {
             return;
         };
-        let mut block = session::crop_image(base, rect);
-        let full_rect = Rect { x: 0, y: 0, ..rect };
-        session::blend_block(
-            &mut block,
-            full_rect,
+        let block = session::blend_over(
+            base,
+            rect,
             &rgb_image(&alb.harmonized, &self.lut),
             &p.analysis.mask,
         );
