@@ -77,6 +77,32 @@ pub fn encode_u8(t: Transfer, v: f32) -> u8 {
     (t.from_linear(v) * 255.0 + 0.5) as u8
 }
 
+/// [`encode_u8`] without a power per value: the 255 linear values where the
+/// rounded code steps up, searched in 8 comparisons. The same codes as
+/// [`encode_u8`] but where `v` lies within float rounding of a step.
+#[derive(Clone, Debug)]
+pub struct Encoder8 {
+    steps: Vec<f32>,
+}
+
+impl Encoder8 {
+    /// The encoder of `t`.
+    #[must_use]
+    pub fn new(t: Transfer) -> Self {
+        let steps = (1..256)
+            .map(|c| t.to_linear((c as f32 - 0.5) / 255.0))
+            .collect();
+        Self { steps }
+    }
+
+    /// The 8-bit code of linear `v` (clamped; NaN is 0).
+    #[inline]
+    #[must_use]
+    pub fn encode(&self, v: f32) -> u8 {
+        self.steps.partition_point(|&s| s <= v) as u8
+    }
+}
+
 /// Linear value to a 16-bit code with the given transfer, rounded.
 #[inline]
 #[must_use]
@@ -88,6 +114,24 @@ pub fn encode_u16(t: Transfer, v: f32) -> u16 {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn the_step_encoder_gives_encode_u8s_codes() {
+        for t in [Transfer::Srgb, Transfer::Gamma(2.2)] {
+            let enc = Encoder8::new(t);
+            let mut off = 0;
+            for i in 0..=200_000 {
+                let v = i as f32 / 200_000.0;
+                let (a, b) = (enc.encode(v), encode_u8(t, v));
+                assert!(a.abs_diff(b) <= 1, "{t:?} {v}: {a} vs {b}");
+                off += usize::from(a != b);
+            }
+            assert!(off < 20, "{t:?}: {off} codes off by one");
+            assert_eq!(enc.encode(-1.0), 0);
+            assert_eq!(enc.encode(2.0), 255);
+            assert_eq!(enc.encode(f32::NAN), 0);
+        }
+    }
 
     #[test]
     fn srgb_known_values() {

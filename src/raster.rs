@@ -6,7 +6,7 @@ use image::ImageBuffer;
 use rayon::prelude::*;
 
 use crate::buffer::{Plane, Rect, Rgb};
-use crate::color::{encode_u16, encode_u8, Transfer};
+use crate::color::{encode_u16, Transfer};
 
 /// Decoded pixels in their stored precision; L and LA are widened to RGB and RGBA.
 #[derive(Clone, Debug)]
@@ -152,25 +152,27 @@ impl Raster {
         match self {
             Raster::Rgb8(im) => {
                 let lut = transfer.lut_u8();
+                let enc = crate::color::Encoder8::new(transfer);
                 modify_rows(
                     im.as_mut(),
                     width,
                     3,
                     rect,
                     |v: u8| lut[v as usize],
-                    |v| encode_u8(transfer, v),
+                    |v| enc.encode(v),
                     &f,
                 );
             }
             Raster::Rgba8(im) => {
                 let lut = transfer.lut_u8();
+                let enc = crate::color::Encoder8::new(transfer);
                 modify_rows(
                     im.as_mut(),
                     width,
                     4,
                     rect,
                     |v: u8| lut[v as usize],
-                    |v| encode_u8(transfer, v),
+                    |v| enc.encode(v),
                     &f,
                 );
             }
@@ -222,10 +224,11 @@ impl Raster {
     /// An 8-bit RGB raster encoding linear `rgb` with `transfer` (used for generated scenes).
     #[must_use]
     pub fn from_linear_u8(rgb: &Rgb, transfer: Transfer) -> Raster {
+        let enc = crate::color::Encoder8::new(transfer);
         let raw: Vec<u8> = rgb
             .data
-            .iter()
-            .flat_map(|p| p.map(|v| encode_u8(transfer, v)))
+            .par_iter()
+            .flat_map_iter(|p| p.map(|v| enc.encode(v)))
             .collect();
         ImageBuffer::from_raw(rgb.width as u32, rgb.height as u32, raw).map_or_else(
             || Raster::Rgb8(image::RgbImage::new(rgb.width as u32, rgb.height as u32)),

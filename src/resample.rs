@@ -4,7 +4,9 @@
 use fast_image_resize::images::{Image as FirImage, ImageRef};
 use fast_image_resize::{FilterType, PixelType, ResizeAlg, ResizeOptions, Resizer};
 
-use crate::buffer::{Image, Plane, Rgb};
+use glam::Vec3;
+
+use crate::buffer::{Image, Normals, Plane, Rgb};
 
 /// The size `(w, h)` scaled so its long side is at most `max_side` (never upscaled), at least 1x1.
 #[must_use]
@@ -29,6 +31,17 @@ fn resize_bytes(src: &[u8], sw: usize, sh: usize, dw: usize, dh: usize, pt: Pixe
         let _ = Resizer::new().resize(&src, &mut dst, &options);
     }
     dst.into_vec()
+}
+
+/// RGBA8 pixels (row-major, `sw x sh`) resized to `dw x dh`, for display
+/// images that are upsampled after encoding (4 bytes a pixel instead of 12).
+#[must_use]
+pub fn resize_rgba8(src: &[[u8; 4]], sw: usize, sh: usize, dw: usize, dh: usize) -> Vec<[u8; 4]> {
+    if (sw, sh) == (dw, dh) || src.len() != sw * sh {
+        return src.to_vec();
+    }
+    let bytes = resize_bytes(bytemuck::cast_slice(src), sw, sh, dw, dh, PixelType::U8x4);
+    bytemuck::cast_slice(&bytes).to_vec()
 }
 
 /// `plane` resized to `width x height`.
@@ -73,6 +86,17 @@ pub fn resize_rgb(rgb: &Rgb, width: usize, height: usize) -> Rgb {
     }
 }
 
+/// Normals resized to `width x height` and renormalised (`+z` where a value
+/// degenerates, e.g. between opposite normals).
+#[must_use]
+pub fn resize_normals(n: &Normals, width: usize, height: usize) -> Normals {
+    if (n.width, n.height) == (width, height) {
+        return n.clone();
+    }
+    let rgb = n.map(|v| [v.x, v.y, v.z]);
+    resize_rgb(&rgb, width, height).map(|p| Vec3::from_array(p).normalize_or(Vec3::Z))
+}
+
 /// Bilinear sample of `plane` at continuous pixel-centre coordinates `(x, y)`
 /// (pixel `i` has its centre at `i`), clamped at the borders.
 #[inline]
@@ -111,6 +135,12 @@ mod tests {
         let c = Rgb::filled(10, 10, [0.1, 0.2, 0.3]);
         let u = resize_rgb(&c, 25, 17);
         assert!(u.data.iter().all(|p| (p[2] - 0.3).abs() < 1e-5));
+        let px = vec![[10u8, 200, 30, 255]; 8 * 6];
+        let up = resize_rgba8(&px, 8, 6, 21, 15);
+        assert_eq!(up.len(), 21 * 15);
+        assert!(up.iter().all(|&p| p == [10, 200, 30, 255]));
+        // A buffer of the wrong length comes back unchanged, never a panic.
+        assert_eq!(resize_rgba8(&px[1..], 8, 6, 4, 3).len(), px.len() - 1);
     }
 
     #[test]

@@ -13,6 +13,7 @@
 //! silhouette while every other layer uses the pixel centre.
 
 use glam::Vec3;
+use rayon::prelude::*;
 
 use crate::buffer::{Image, Normals, Plane, Rgb};
 
@@ -426,44 +427,54 @@ pub fn scene(
     let pix_to_cam = |px: f32, py: f32| (px - wf / 2.0, hf / 2.0 - py);
 
     let n = width * height;
+    // One pixel: whether the ray hit the object, its normal, albedo and shading.
+    let pixel = |px: usize, py: usize| -> (bool, Vec3, [f32; 3], f32) {
+        let (x, y) = pix_to_cam(px as f32 + 0.5, py as f32 + 0.5);
+        let (hit, normal, base) = if let Some(p) = world.trace(x, y) {
+            let q = world.place.local(p);
+            (
+                true,
+                world.normal_at(p),
+                colours[obj_base + obj_cells.cell(q)],
+            )
+        } else if y >= horizon_y {
+            let c = wall_cells.cell(Vec3::new(x, y, 0.0));
+            (false, Vec3::Z, colours[wall_base + c])
+        } else {
+            let t = (horizon_y - y) / pitch.sin();
+            let c = if floor_checker {
+                let (i, j) = ((x / tile).floor() as i64, (t / tile).floor() as i64);
+                ((i + j).rem_euclid(2)) as usize
+            } else {
+                floor_cells.cell(Vec3::new(x, t, 0.0))
+            };
+            (false, floor_normal, colours[floor_base + c])
+        };
+        let vary = 1.0
+            + 0.06
+                * (std::f32::consts::TAU * x / lam1 + ph1).sin()
+                * (std::f32::consts::TAU * y / lam2 + ph2).cos();
+        let a = base.map(|v| (v * vary).clamp(0.02, 0.95));
+        let s = normal.dot(light).max(0.0) + ambient;
+        (hit, normal, a, s)
+    };
+    // Rows in parallel (the editor's demo object is rendered on its opening path).
+    let pixel = &pixel;
+    let pixels: Vec<(bool, Vec3, [f32; 3], f32)> = (0..height)
+        .into_par_iter()
+        .flat_map_iter(|py| (0..width).map(move |px| pixel(px, py)))
+        .collect();
     let mut image = Vec::with_capacity(n);
     let mut albedo = Vec::with_capacity(n);
     let mut shading = Vec::with_capacity(n);
     let mut normals = Vec::with_capacity(n);
     let mut hit = Vec::with_capacity(n);
-    for py in 0..height {
-        for px in 0..width {
-            let (x, y) = pix_to_cam(px as f32 + 0.5, py as f32 + 0.5);
-            let (normal, base) = if let Some(p) = world.trace(x, y) {
-                hit.push(true);
-                let q = world.place.local(p);
-                (world.normal_at(p), colours[obj_base + obj_cells.cell(q)])
-            } else if y >= horizon_y {
-                hit.push(false);
-                let c = wall_cells.cell(Vec3::new(x, y, 0.0));
-                (Vec3::Z, colours[wall_base + c])
-            } else {
-                hit.push(false);
-                let t = (horizon_y - y) / pitch.sin();
-                let c = if floor_checker {
-                    let (i, j) = ((x / tile).floor() as i64, (t / tile).floor() as i64);
-                    ((i + j).rem_euclid(2)) as usize
-                } else {
-                    floor_cells.cell(Vec3::new(x, t, 0.0))
-                };
-                (floor_normal, colours[floor_base + c])
-            };
-            let vary = 1.0
-                + 0.06
-                    * (std::f32::consts::TAU * x / lam1 + ph1).sin()
-                    * (std::f32::consts::TAU * y / lam2 + ph2).cos();
-            let a = base.map(|v| (v * vary).clamp(0.02, 0.95));
-            let s = normal.dot(light).max(0.0) + ambient;
-            albedo.push(a);
-            shading.push(s);
-            normals.push(normal);
-            image.push([a[0] * s, a[1] * s, a[2] * s]);
-        }
+    for (h, normal, a, s) in pixels {
+        hit.push(h);
+        albedo.push(a);
+        shading.push(s);
+        normals.push(normal);
+        image.push([a[0] * s, a[1] * s, a[2] * s]);
     }
 
     // Antialiased mask: 4x4 supersampling on silhouette pixels only.

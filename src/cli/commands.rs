@@ -564,7 +564,8 @@ fn estimate_light_cmd(a: &EstimateLightArgs, setup: &StageSetup, verbose: bool) 
         Some(np) => {
             let normals = load_normals(np, image.width(), image.height(), opts.limits)?;
             let mut scene = analyse_scene(stages, scene_image(&image, &opts), None, no_progress)?;
-            let n = resize_normals(&normals, scene.image.width, scene.image.height);
+            let n =
+                relight::resample::resize_normals(&normals, scene.image.width, scene.image.height);
             let fit = relight::light::fit_light(&scene.intrinsic.shading, &n, &scene.valid)
                 .with_context(|| format!("light fit with the given normals: {}", np.display()))?;
             scene.colors = relight::pipeline::scene_light_colors(
@@ -640,9 +641,4 @@ fn load_normals(
         .collect();
     relight::buffer::Normals::from_vec(w, h, data)
         .with_context(|| format!("normals buffer: {}", path.display()))
-}
-
-fn resize_normals(n: &relight::buffer::Normals, w: usize, h: usize) -> relight::buffer::Normals {
-    let rgb = n.map(|v| [v.x, v.y, v.z]);
-    relight::resample::resize_rgb(&rgb, w, h).map(|p| Vec3::from_array(p).normalize_or(Vec3::Z))
 }

@@ -9,7 +9,7 @@ use crate::light::{
     fit_light, fit_light_colors, match_light_scale, valid_pixels, Light, LightColors, LightFit,
 };
 use crate::raster::Raster;
-use crate::resample::{fit_within, resize_plane, resize_rgb};
+use crate::resample::{fit_within, resize_normals, resize_plane, resize_rgb};
 
 use super::{Options, Stages};
 
@@ -198,6 +198,71 @@ pub fn object_crop(composite: &Raster, mask: &Plane, opts: &Options) -> Result<O
     Ok(ObjectCrop { rect, image, mask })
 }
 
+impl ObjectCrop {
+    /// The crop at a working size (long side at most `max_side`), for a
+    /// quick first analysis that [`ObjectAnalysis::upsampled`] carries back
+    /// to this crop; a copy when it already fits.
+    #[must_use]
+    pub fn shrunk(&self, max_side: usize) -> ObjectCrop {
+        let (w, h) = fit_within(self.image.width, self.image.height, max_side);
+        ObjectCrop {
+            rect: self.rect,
+            image: resize_rgb(&self.image, w, h),
+            mask: resize_plane(&self.mask, w, h).map(|a| a.clamp(0.0, 1.0)),
+        }
+    }
+}
+
+impl ObjectAnalysis {
+    /// This analysis of a working-size crop ([`ObjectCrop::shrunk`]) at the
+    /// resolution of `crop`, the crop it was shrunk from: the crop's own
+    /// image and mask; shading, its tint, normals and depth resized (they
+    /// are smooth); and the albedo's detail restored from the full image,
+    /// albedo x image / (working image resized), so albedo x shading gives
+    /// back the image's texture as it did at working size.
+    #[must_use]
+    pub fn upsampled(self, crop: ObjectCrop) -> ObjectAnalysis {
+        let (w, h) = (crop.image.width, crop.image.height);
+        if (self.image.width, self.image.height) == (w, h) {
+            return ObjectAnalysis {
+                image: crop.image,
+                mask: crop.mask,
+                ..self
+            };
+        }
+        // Dark pixels keep the resized albedo rather than amplifying noise.
+        const EPS: f32 = 1e-3;
+        let coarse = resize_rgb(&self.image, w, h);
+        let albedo = resize_rgb(&self.intrinsic.albedo, w, h);
+        let data = albedo
+            .data
+            .iter()
+            .zip(&crop.image.data)
+            .zip(&coarse.data)
+            .map(|((a, fine), c)| {
+                [0, 1, 2].map(|k| (a[k] * (fine[k] + EPS) / (c[k] + EPS)).clamp(0.0, 1.0))
+            })
+            .collect();
+        let intrinsic = Intrinsic {
+            albedo: Rgb {
+                width: w,
+                height: h,
+                data,
+            },
+            shading: resize_plane(&self.intrinsic.shading, w, h),
+            tint: self.intrinsic.tint.as_ref().map(|t| resize_rgb(t, w, h)),
+        };
+        ObjectAnalysis {
+            rect: self.rect,
+            intrinsic,
+            normals: resize_normals(&self.normals, w, h),
+            depth: resize_plane(&self.depth, w, h),
+            image: crop.image,
+            mask: crop.mask,
+        }
+    }
+}
+
 /// Analyses an object crop (decomposition, normals, depth), calling
 /// `progress(step)` ahead of each step like [`analyse_scene`].
 pub fn analyse_object<E: From<Error>>(
@@ -251,6 +316,70 @@ mod tests {
             ..object
         };
         assert_eq!(dark.matched_light(&light), light);
+    }
+
+    #[test]
+    fn a_working_size_analysis_upsamples_to_the_full_crop() {
+        // A lit sphere on a textured background: the full crop and its
+        // analysis at a quarter of the size, carried back.
+        let sc = crate::synthetic::scene(
+            crate::synthetic::SceneKind::Sphere,
+            160,
+            120,
+            Vec3::new(0.5, 0.5, 0.7).normalize(),
+            0.2,
+            3,
+        );
+        let opts = Options::default();
+        let raster = crate::raster::Raster::from_linear_u8(&sc.image, opts.transfer);
+        let full = object_crop(&raster, &sc.mask, &opts).expect("crop");
+        let small = full.shrunk(40);
+        assert!(small.image.width.max(small.image.height) <= 40);
+        assert_eq!(small.rect, full.rect);
+        let stages = Stages::default();
+        let quick = analyse_object(&stages, small, no_progress)
+            .expect("analysis")
+            .upsampled(full.clone());
+        let (w, h) = (full.image.width, full.image.height);
+        assert_eq!((quick.mask.width, quick.mask.height), (w, h));
+        assert_eq!(quick.image.data, full.image.data);
+        assert_eq!(quick.mask.data, full.mask.data);
+        assert_eq!((quick.normals.width, quick.normals.height), (w, h));
+        assert_eq!((quick.depth.width, quick.depth.height), (w, h));
+        assert_eq!(
+            (quick.intrinsic.albedo.width, quick.intrinsic.albedo.height),
+            (w, h)
+        );
+        assert!(quick
+            .normals
+            .data
+            .iter()
+            .all(|n| (n.length() - 1.0).abs() < 1e-3));
+        assert!(quick
+            .intrinsic
+            .albedo
+            .data
+            .iter()
+            .flatten()
+            .all(|v| (0.0..=1.0).contains(v)));
+        // The albedo keeps the full image's detail: albedo x shading is closer
+        // to the full image than the plainly resized albedo's product is.
+        let err = |albedo: &Rgb| -> f32 {
+            albedo
+                .data
+                .iter()
+                .zip(&quick.intrinsic.shading.data)
+                .zip(&full.image.data)
+                .map(|((a, &s), p)| (0..3).map(|k| (a[k] * s - p[k]).abs()).sum::<f32>())
+                .sum()
+        };
+        let small_again = full.shrunk(40);
+        let plain = analyse_object(&stages, small_again, no_progress).expect("analysis");
+        let resized = resize_rgb(&plain.intrinsic.albedo, w, h);
+        assert!(err(&quick.intrinsic.albedo) < 0.8 * err(&resized));
+        // At the same size it is the analysis itself.
+        let same = full.shrunk(10_000);
+        assert_eq!(same.image.data, full.image.data);
     }
 
     #[test]

@@ -27,17 +27,7 @@ use crate::infer::config::{
     InputEncoding, Normalization, NormalsConvention, NormalsRange, SlotConfig,
 };
 use crate::normals::NormalsEstimator;
-use crate::resample::resize_rgb;
-
-/// `n` resized to `width x height`, renormalised (`+z` where a value degenerates).
-#[must_use]
-pub fn resize_normals(n: &Normals, width: usize, height: usize) -> Normals {
-    if (n.width, n.height) == (width, height) {
-        return n.clone();
-    }
-    let rgb = n.map(|v| [v.x, v.y, v.z]);
-    resize_rgb(&rgb, width, height).map(|p| Vec3::from_array(p).normalize_or(Vec3::Z))
-}
+pub use crate::resample::resize_normals;
 
 /// One model output value converted to a relight unit normal.
 #[must_use]
