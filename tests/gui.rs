@@ -408,6 +408,62 @@ fn snapshot_relit_demo_composite() {
     );
 }
 
+/// A crop larger than the working size is analysed small first (editable
+/// sooner), then again at the display resolution, which replaces it once
+/// the object rests; the refined composite matches a direct analysis.
+#[test]
+fn a_large_crop_is_analysed_at_the_working_size_then_refined() {
+    let quick_cfg = EditorConfig {
+        working_size: 48,
+        ..config()
+    };
+    let mut h = harness(EditorApp::new(quick_cfg));
+    // The first analysis shown is the working-size one.
+    let t0 = Instant::now();
+    while h.state().analysed_at_display_resolution().is_none() {
+        h.step();
+        std::thread::sleep(Duration::from_millis(2));
+        assert!(t0.elapsed() < Duration::from_secs(120), "never analysed");
+    }
+    assert_eq!(h.state().analysed_at_display_resolution(), Some(false));
+    assert!(h.state().is_busy(), "a refinement is due");
+    settle(&mut h);
+    assert!(h.state().is_ready());
+    assert_eq!(h.state().analysed_at_display_resolution(), Some(true));
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    let names: Vec<String> = h
+        .state()
+        .job_log()
+        .iter()
+        .map(|(_, t)| t.name.clone())
+        .collect();
+    assert!(names.iter().any(|n| n.starts_with("Refining")), "{names:?}");
+    // Same light on both: the refined panes equal a direct display-resolution analysis.
+    let light = LightEdit::default().with_direction(glam::Vec3::new(-0.6, 0.5, 0.6));
+    h.state_mut().edit.light = light;
+    settle(&mut h);
+    let mut direct = harness(EditorApp::new(EditorConfig {
+        working_size: 10_000,
+        ..config()
+    }));
+    settle(&mut direct);
+    assert_eq!(direct.state().analysed_at_display_resolution(), Some(true));
+    direct.state_mut().edit.light = light;
+    settle(&mut direct);
+    let pane = h.get_by_label("Composite pane").rect();
+    let (a, b) = (h.render().unwrap(), direct.render().unwrap());
+    let (a, b) = (crop(&a, pane, 1.0), crop(&b, pane, 1.0));
+    let differing = a
+        .pixels()
+        .zip(b.pixels())
+        .filter(|(p, q)| (0..3).any(|k| p.0[k].abs_diff(q.0[k]) > 2))
+        .count();
+    assert!(
+        differing * 1000 <= (a.width() * a.height()) as usize,
+        "{differing} pixels differ"
+    );
+}
+
 /// Moving the object away and back gives the same panes: the re-analysis
 /// writes only the regions that change, and the old object's crop (and its
 /// shadow) is put back to the scene's pixels, not left behind.

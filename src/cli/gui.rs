@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use relight::gui::{run_native, Automation, EditorConfig};
+use relight::gui::{run_native, Automation, EditorConfig, RendererChoice};
 use relight::infer::StageSetup;
 
 /// Flags of `relight gui`.
@@ -40,6 +40,10 @@ pub struct GuiArgs {
     /// Window size in logical pixels.
     #[arg(long, value_name = "WxH", default_value = "1600x1000", value_parser = parse_size)]
     pub window: [f32; 2],
+    /// What draws the window: auto (wgpu on a GPU, OpenGL when wgpu's only
+    /// adapter is a software rasteriser such as lavapipe), wgpu or glow.
+    #[arg(long, value_enum, default_value_t = RendererChoice::Auto)]
+    pub renderer: RendererChoice,
 }
 
 impl GuiArgs {
@@ -56,6 +60,7 @@ impl GuiArgs {
             bench_open: false,
             shadow_tool: false,
             window: [1600.0, 1000.0],
+            renderer: RendererChoice::Auto,
         }
     }
 }
@@ -127,7 +132,7 @@ pub fn run(args: &GuiArgs, setup: &StageSetup, _verbose: bool) -> Result<()> {
                 .unwrap_or_else(std::time::Instant::now)
         }),
     };
-    if let Some(text) = run_native(config, automation, args.window)? {
+    if let Some(text) = run_native(config, automation, args.window, args.renderer)? {
         println!("{text}");
     }
     Ok(())

@@ -32,6 +32,8 @@ pub struct BenchOpen {
     settled: Option<Duration>,
     reanalysis: Option<Duration>,
     longest_ui: (Duration, &'static str),
+    /// The longest UI pass's parts ([`crate::gui::app::Stats::frame_parts`]).
+    longest_parts: Vec<(&'static str, Duration)>,
     longest_interval: Duration,
     /// eframe's CPU time of a frame (UI, tessellation, paint submission).
     longest_cpu: f32,
@@ -52,6 +54,7 @@ impl BenchOpen {
             settled: None,
             reanalysis: None,
             longest_ui: (Duration::ZERO, ""),
+            longest_parts: Vec::new(),
             longest_interval: Duration::ZERO,
             longest_cpu: 0.0,
             last_frame: None,
@@ -83,6 +86,7 @@ impl BenchOpen {
         };
         if ui_time > self.longest_ui.0 {
             self.longest_ui = (ui_time, during);
+            self.longest_parts.clone_from(&app.stats.frame_parts);
         }
         self.longest_cpu = self.longest_cpu.max(frame_cpu.unwrap_or(0.0));
         if let Some(prev) = self.last_frame {
@@ -158,6 +162,15 @@ impl BenchOpen {
             self.longest_interval.as_secs_f64() * 1e3,
             self.frames
         );
+        let parts: Vec<String> = self
+            .longest_parts
+            .iter()
+            .map(|(n, d)| format!("{n} {:.1} ms", d.as_secs_f64() * 1e3))
+            .collect();
+        s += &format!("longest UI pass's parts: {}\n", parts.join(", "));
+        for e in app.errors() {
+            s += &format!("error shown: {e}\n");
+        }
         s += "\n| job | total | stages |\n|---|---|---|\n";
         for (_, t) in app.job_log() {
             let stages: Vec<String> = t

@@ -6,6 +6,7 @@
 //! the point of the method at once: its shading must flip to the room's light.
 
 use glam::Vec3;
+use rayon::prelude::*;
 
 use crate::buffer::{Plane, Rgb};
 use crate::color::Transfer;
@@ -64,71 +65,71 @@ pub fn room(width: usize, height: usize) -> (Rgb, Vec3, f32) {
     // The picture frame on the wall.
     let (fx0, fx1, fy0, fy1) = (0.60 * wf, 0.82 * wf, 0.12 * hf, 0.40 * hf);
     let border = 0.012 * wf;
-    let mut data = Vec::with_capacity(width * height);
-    for py in 0..height {
-        for px in 0..width {
-            let (x, y) = (px as f32 + 0.5, py as f32 + 0.5);
-            let (albedo, normal) = if y < horizon - skirting {
-                // Wallpaper: soft vertical stripes with a small motif.
-                let stripe = ((x / (0.045 * wf)) * std::f32::consts::PI).sin();
-                let motif = ((x / (0.0225 * wf)).sin() * (y / (0.03 * hf)).sin()).abs();
-                let base = if stripe > 0.0 {
-                    [0.42, 0.52, 0.50]
-                } else {
-                    [0.36, 0.46, 0.45]
-                };
-                let k = 1.0 - 0.08 * motif;
-                let mut a = base.map(|v| v * k);
-                if (fx0..fx1).contains(&x) && (fy0..fy1).contains(&y) {
-                    let inner = x > fx0 + border
-                        && x < fx1 - border
-                        && y > fy0 + border
-                        && y < fy1 - border;
-                    a = if inner {
-                        // A small landscape: sky over hills.
-                        let u = (x - fx0) / (fx1 - fx0);
-                        let v = (y - fy0) / (fy1 - fy0);
-                        let hill = 0.62 + 0.1 * (u * 9.0).sin() + 0.05 * (u * 23.0).cos();
-                        if v < hill {
-                            [0.45 + 0.3 * v, 0.6 + 0.2 * v, 0.85]
-                        } else {
-                            [0.25, 0.45 + 0.1 * noise(u * 30.0, v * 30.0, 5), 0.2]
-                        }
-                    } else {
-                        [0.35, 0.22, 0.1]
-                    };
-                }
-                (a, Vec3::Z)
-            } else if y < horizon {
-                // Skirting board.
-                ([0.8, 0.78, 0.72], Vec3::Z)
+    let pixel = |px: usize, py: usize| -> [f32; 3] {
+        let (x, y) = (px as f32 + 0.5, py as f32 + 0.5);
+        let (albedo, normal) = if y < horizon - skirting {
+            // Wallpaper: soft vertical stripes with a small motif.
+            let stripe = ((x / (0.045 * wf)) * std::f32::consts::PI).sin();
+            let motif = ((x / (0.0225 * wf)).sin() * (y / (0.03 * hf)).sin()).abs();
+            let base = if stripe > 0.0 {
+                [0.42, 0.52, 0.50]
             } else {
-                // Plank floor in perspective: depth grows toward the horizon.
-                let t = (0.9 * hf) / (y - horizon + 2.0);
-                let fxw = (x - wf / 2.0) * t / hf;
-                let plank = (fxw / 0.22).floor();
-                let along = t * 0.6 + hash(plank as i64, 0, 11) * 7.0;
-                let seg = along.floor();
-                let tone = 0.75 + 0.35 * hash(plank as i64, seg as i64, 3);
-                let grain =
-                    0.9 + 0.1 * ((fxw * 60.0 + 3.0 * noise(fxw * 8.0, along * 2.0, 9)).sin());
-                let gap = {
-                    let f = (fxw / 0.22).fract();
-                    if f < 0.02 || (along.fract() < 0.01) {
-                        0.45
-                    } else {
-                        1.0
-                    }
-                };
-                let k = tone * grain * gap;
-                ([0.55 * k, 0.34 * k, 0.18 * k], floor_n)
+                [0.36, 0.46, 0.45]
             };
-            // A gentle falloff away from the light's side, as in a real room.
-            let falloff = 1.0 - 0.25 * (x / wf) * (0.6 + 0.4 * y / hf);
-            let s = (normal.dot(light).max(0.0) + ambient) * falloff;
-            data.push(albedo.map(|v| (v * s).clamp(0.0, 1.0)));
-        }
-    }
+            let k = 1.0 - 0.08 * motif;
+            let mut a = base.map(|v| v * k);
+            if (fx0..fx1).contains(&x) && (fy0..fy1).contains(&y) {
+                let inner =
+                    x > fx0 + border && x < fx1 - border && y > fy0 + border && y < fy1 - border;
+                a = if inner {
+                    // A small landscape: sky over hills.
+                    let u = (x - fx0) / (fx1 - fx0);
+                    let v = (y - fy0) / (fy1 - fy0);
+                    let hill = 0.62 + 0.1 * (u * 9.0).sin() + 0.05 * (u * 23.0).cos();
+                    if v < hill {
+                        [0.45 + 0.3 * v, 0.6 + 0.2 * v, 0.85]
+                    } else {
+                        [0.25, 0.45 + 0.1 * noise(u * 30.0, v * 30.0, 5), 0.2]
+                    }
+                } else {
+                    [0.35, 0.22, 0.1]
+                };
+            }
+            (a, Vec3::Z)
+        } else if y < horizon {
+            // Skirting board.
+            ([0.8, 0.78, 0.72], Vec3::Z)
+        } else {
+            // Plank floor in perspective: depth grows toward the horizon.
+            let t = (0.9 * hf) / (y - horizon + 2.0);
+            let fxw = (x - wf / 2.0) * t / hf;
+            let plank = (fxw / 0.22).floor();
+            let along = t * 0.6 + hash(plank as i64, 0, 11) * 7.0;
+            let seg = along.floor();
+            let tone = 0.75 + 0.35 * hash(plank as i64, seg as i64, 3);
+            let grain = 0.9 + 0.1 * ((fxw * 60.0 + 3.0 * noise(fxw * 8.0, along * 2.0, 9)).sin());
+            let gap = {
+                let f = (fxw / 0.22).fract();
+                if f < 0.02 || (along.fract() < 0.01) {
+                    0.45
+                } else {
+                    1.0
+                }
+            };
+            let k = tone * grain * gap;
+            ([0.55 * k, 0.34 * k, 0.18 * k], floor_n)
+        };
+        // A gentle falloff away from the light's side, as in a real room.
+        let falloff = 1.0 - 0.25 * (x / wf) * (0.6 + 0.4 * y / hf);
+        let s = (normal.dot(light).max(0.0) + ambient) * falloff;
+        albedo.map(|v| (v * s).clamp(0.0, 1.0))
+    };
+    // Rows in parallel: generating the room is on the editor's opening path.
+    let pixel = &pixel;
+    let data: Vec<[f32; 3]> = (0..height)
+        .into_par_iter()
+        .flat_map_iter(|py| (0..width).map(move |px| pixel(px, py)))
+        .collect();
     (
         Rgb {
             width,
@@ -164,11 +165,21 @@ pub fn ball(size: usize) -> (Rgb, Plane) {
     (image, sc.mask.crop(rect))
 }
 
-/// The demo at `width x height` (the ball is sized to the room).
+/// The demo room at `width x height`, 8-bit sRGB, with its light
+/// (direction times strength, ambient).
 #[must_use]
-pub fn demo(width: usize, height: usize) -> Demo {
+pub fn background(width: usize, height: usize) -> (Raster, (Vec3, f32)) {
     let (room, light, ambient) = room(width, height);
-    let background = Raster::from_linear_u8(&room, Transfer::Srgb);
+    (
+        Raster::from_linear_u8(&room, Transfer::Srgb),
+        (light, ambient),
+    )
+}
+
+/// The demo ball sized to a room `height` pixels tall, 8-bit sRGB with its
+/// mask as alpha, and the mask.
+#[must_use]
+pub fn object(height: usize) -> (Raster, Plane) {
     let (ball_rgb, mask) = ball((height / 2).clamp(16, 512));
     let raw: Vec<u8> = ball_rgb
         .data
@@ -182,11 +193,20 @@ pub fn demo(width: usize, height: usize) -> Demo {
     let object = image::RgbaImage::from_raw(ball_rgb.width as u32, ball_rgb.height as u32, raw)
         .map_or_else(|| Raster::Rgba8(image::RgbaImage::new(1, 1)), Raster::Rgba8);
     let object_mask = object.alpha().unwrap_or(mask);
+    (object, object_mask)
+}
+
+/// The whole demo at `width x height` (the editor's jobs generate the
+/// room and the ball separately, [`background`] and [`object`]).
+#[must_use]
+pub fn demo(width: usize, height: usize) -> Demo {
+    let (background, light) = background(width, height);
+    let (object, object_mask) = object(height);
     Demo {
         background,
         object,
         object_mask,
-        light: (light, ambient),
+        light,
     }
 }
 

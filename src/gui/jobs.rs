@@ -15,18 +15,21 @@ pub enum JobKind {
     Scene,
     /// Decoding an object and its mask.
     Object,
-    /// Analysing the object at a placement.
+    /// Analysing the object at a placement (at the working size first).
     Place,
+    /// Analysing it again at the display resolution once it rests.
+    Refine,
     /// Writing an export.
     Export,
 }
 
 impl JobKind {
     /// Every kind, in status-bar order.
-    pub const ALL: [JobKind; 4] = [
+    pub const ALL: [JobKind; 5] = [
         JobKind::Scene,
         JobKind::Object,
         JobKind::Place,
+        JobKind::Refine,
         JobKind::Export,
     ];
 
@@ -57,13 +60,15 @@ pub enum JobOutput {
         intent: LoadIntent,
     },
     Placed(Placed),
+    /// A display-resolution analysis of the placement a [`JobOutput::Placed`] showed.
+    Refined(Placed),
     Exported(PathBuf),
 }
 
 /// The running jobs, by kind.
 #[derive(Default)]
 pub struct Jobs {
-    slots: [Option<Job<JobOutput>>; 4],
+    slots: [Option<Job<JobOutput>>; 5],
     /// The stage timings of the last jobs that finished (newest last, at most [`LOG_LEN`]).
     pub log: Vec<(JobKind, JobTiming)>,
 }
@@ -89,6 +94,13 @@ impl Jobs {
     #[must_use]
     pub fn any(&self) -> bool {
         self.slots.iter().any(Option::is_some)
+    }
+
+    /// Cancels the job of `kind`, if one runs (its result is never delivered).
+    pub fn cancel(&mut self, kind: JobKind) {
+        if let Some(job) = self.slots[kind.index()].take() {
+            job.cancel();
+        }
     }
 
     /// Cancels every job (they stop at their next stage boundary).
@@ -126,6 +138,7 @@ impl Jobs {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gui::worker::Repaint;
     use std::time::{Duration, Instant};
 
     fn wait(jobs: &mut Jobs) -> Vec<(JobKind, anyhow::Result<JobOutput>)> {
@@ -143,12 +156,12 @@ mod tests {
     fn a_new_job_of_a_kind_cancels_the_old_one_and_finished_jobs_free_their_slot() {
         let mut jobs = Jobs::default();
         let (tx, rx) = std::sync::mpsc::channel::<()>();
-        let first = Job::spawn("first", &["wait", "after"], None, move |jc| {
+        let first = Job::spawn("first", &["wait", "after"], Repaint::default(), move |jc| {
             let _ = rx.recv();
             jc.stage(1)?;
             Ok(JobOutput::Exported(PathBuf::from("first")))
         });
-        let cancelled = Job::spawn("probe", &["x"], None, |_| {
+        let cancelled = Job::spawn("probe", &["x"], Repaint::default(), |_| {
             Ok(JobOutput::Exported(PathBuf::from("probe")))
         });
         jobs.start(JobKind::Export, first);
@@ -162,7 +175,7 @@ mod tests {
         ));
         assert!(!jobs.is_running(JobKind::Place));
         // The replacement cancels the blocked export: it stops at its next stage.
-        let second = Job::spawn("second", &["x"], None, |_| {
+        let second = Job::spawn("second", &["x"], Repaint::default(), |_| {
             Ok(JobOutput::Exported(PathBuf::from("second")))
         });
         jobs.start(JobKind::Export, second);

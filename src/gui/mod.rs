@@ -43,6 +43,51 @@ pub struct Automation {
     pub bench_open: Option<Instant>,
 }
 
+/// Which eframe renderer draws the window.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum RendererChoice {
+    /// wgpu on a hardware GPU; OpenGL (glow) when wgpu's adapter is a
+    /// software rasteriser. Measured under Xvfb on 2 cores: an empty
+    /// 1440x900 frame costs 150 ms with wgpu on Vulkan lavapipe and 21 ms
+    /// with glow on Mesa's llvmpipe; four 1600 px images, 280-330 ms vs 47 ms.
+    #[default]
+    Auto,
+    /// wgpu (Vulkan, Metal, DX12 or GL, as wgpu picks).
+    Wgpu,
+    /// OpenGL through glow.
+    Glow,
+}
+
+impl RendererChoice {
+    /// The renderer to open the window with (`Auto` asks wgpu for its
+    /// adapter first: a few tens of milliseconds).
+    #[must_use]
+    pub fn resolve(self) -> eframe::Renderer {
+        match self {
+            RendererChoice::Wgpu => eframe::Renderer::Wgpu,
+            RendererChoice::Glow => eframe::Renderer::Glow,
+            RendererChoice::Auto => {
+                if wgpu_adapter_is_software() {
+                    eframe::Renderer::Glow
+                } else {
+                    eframe::Renderer::Wgpu
+                }
+            }
+        }
+    }
+}
+
+/// Whether wgpu's default adapter (honouring `WGPU_BACKEND`) is a CPU
+/// rasteriser such as lavapipe; `false` when there is none (eframe then
+/// reports the error, or falls back itself).
+fn wgpu_adapter_is_software() -> bool {
+    use eframe::wgpu;
+    let instance =
+        wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default()))
+        .is_ok_and(|a| a.get_info().device_type == wgpu::DeviceType::Cpu)
+}
+
 type Outcome = Arc<Mutex<Option<Result<String, String>>>>;
 
 struct NativeApp {
@@ -168,21 +213,27 @@ pub fn run_native(
     config: EditorConfig,
     automation: Automation,
     window_size: [f32; 2],
+    renderer: RendererChoice,
 ) -> anyhow::Result<Option<String>> {
+    let mut app = EditorApp::new(config);
+    // Decoding and analysing the inputs overlaps the window's creation
+    // (and the renderer's adapter query).
+    app.start();
+    let renderer = renderer.resolve();
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("relight")
             .with_inner_size(window_size)
             .with_min_inner_size([640.0, 400.0])
             .with_drag_and_drop(true),
-        renderer: eframe::Renderer::Wgpu,
+        renderer,
         ..Default::default()
     };
     let outcome: Outcome = Arc::new(Mutex::new(None));
     let automated =
         automation.screenshot.is_some() || automation.bench_drag || automation.bench_open.is_some();
     let native = NativeApp {
-        app: EditorApp::new(config),
+        app,
         bench: automation.bench_drag.then(bench::BenchDrag::default),
         bench_open: automation.bench_open.map(bench_open::BenchOpen::new),
         automation,

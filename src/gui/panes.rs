@@ -269,6 +269,20 @@ pub fn normals_image(n: &Normals) -> ColorImage {
     ColorImage::new([n.width, n.height], px)
 }
 
+/// An (opaque) display image resized to `w x h` in its 8-bit encoding:
+/// the background's layers are encoded at their analysis size and then
+/// resized to the display size, ten times fewer pixels to encode.
+#[must_use]
+pub fn resize_image(img: &ColorImage, w: usize, h: usize) -> ColorImage {
+    let [sw, sh] = img.size;
+    let src: Vec<[u8; 4]> = img.pixels.iter().map(|c| c.to_array()).collect();
+    let px = crate::resample::resize_rgba8(&src, sw, sh, w, h)
+        .into_iter()
+        .map(|[r, g, b, a]| Color32::from_rgba_premultiplied(r, g, b, a))
+        .collect();
+    ColorImage::new([w, h], px)
+}
+
 /// Writes a `rect`-sized block of pixels into `image` at `rect`.
 pub fn paste_block(image: &mut ColorImage, rect: Rect, block: &ColorImage) {
     let w = image.width();

@@ -10,7 +10,7 @@ use std::sync::Arc;
 use anyhow::{bail, Context, Result};
 use eframe::egui::{Color32, ColorImage};
 
-use crate::buffer::{Normals, Plane, Rgb};
+use crate::buffer::{Plane, Rgb};
 use crate::compose::{paste, Placement};
 use crate::decode::{check_mask, load_mask, load_raster};
 use crate::export::{write_composite, ExportFormat};
@@ -27,7 +27,7 @@ use crate::reshade::NoReshade;
 
 use super::demo;
 use super::edit::Edit;
-use super::panes::{grey_image, normals_image, rgb_image, Layer};
+use super::panes::{grey_image, normals_image, resize_image, rgb_image, Layer};
 use super::render::SrgbLut;
 use super::worker::JobContext;
 
@@ -48,7 +48,14 @@ pub const SCENE_STAGES: &[&str] = &["decode", "decomposition", "normals", "light
 /// Stages of [`load_object`].
 pub const OBJECT_STAGES: &[&str] = &["decode", "mask"];
 /// Stages of [`analyse_placed`].
-pub const PLACE_STAGES: &[&str] = &["paste", "decomposition", "normals", "depth", "layers"];
+pub const PLACE_STAGES: &[&str] = &[
+    "paste",
+    "decomposition",
+    "normals",
+    "depth",
+    "light and shadow",
+    "layers",
+];
 /// Stages of [`export`].
 pub const EXPORT_STAGES: &[&str] = &[
     "paste",
@@ -71,14 +78,10 @@ pub struct SceneData {
     pub scale: f32,
     /// The light analysis (at `Options::light_size`).
     pub analysis: Arc<SceneAnalysis>,
-    /// Display-size layers of the background (upsampled from the analysis).
-    pub albedo: Rgb,
-    pub shading: Plane,
-    pub normals: Normals,
     /// Display brightness of the background's shading layer.
     pub shading_gain: f32,
-    /// Display images of the background's layers.
-    pub images: HashMap<Layer, ColorImage>,
+    /// Display images of the background's layers (alike layers share one).
+    pub images: HashMap<Layer, Arc<ColorImage>>,
 }
 
 impl SceneData {
@@ -116,6 +119,9 @@ pub struct Placed {
     pub estimate: Light,
     /// Display brightness of the crop's shading.
     pub shading_gain: f32,
+    /// Whether `analysis` was made at the crop's display resolution (else at
+    /// the working size and resized to it; a refinement follows).
+    pub full_resolution: bool,
     /// Where the object's shadow falls from, in display pixels, or why it casts none.
     pub shadow: std::result::Result<Arc<ShadowGeometry>, crate::shadow::NoShadow>,
     /// The `analysis.rect`-sized blocks of the layers the object changes
@@ -151,11 +157,6 @@ fn shading_gain(shading: &Plane, weight: Option<&Plane>) -> f32 {
     }
 }
 
-fn resize_normals(n: &Normals, w: usize, h: usize) -> Normals {
-    let rgb = n.map(|v| [v.x, v.y, v.z]);
-    resize_rgb(&rgb, w, h).map(|p| glam::Vec3::from(p).normalize_or(glam::Vec3::Z))
-}
-
 /// Decodes (or generates) a background and fits its light.
 pub fn load_scene(
     jc: &JobContext,
@@ -167,7 +168,7 @@ pub fn load_scene(
 ) -> Result<SceneData> {
     jc.stage(0)?;
     let (path, full) = match source {
-        Source::Demo => (None, demo::demo(demo_size.0, demo_size.1).background),
+        Source::Demo => (None, demo::background(demo_size.0, demo_size.1).0),
         Source::File { path, .. } => (Some(path.clone()), load_raster(path, opts.limits)?),
     };
     if full.width() < 8 || full.height() < 8 {
@@ -199,38 +200,55 @@ pub fn load_scene(
         Ok(())
     })?;
     jc.stage(4)?;
-    let albedo = resize_rgb(&analysis.intrinsic.albedo, dw, dh);
-    let shading = resize_plane(&analysis.intrinsic.shading, dw, dh);
-    let dnormals = resize_normals(&analysis.normals, dw, dh);
-    let gain = shading_gain(&shading, None);
+    let gain = shading_gain(&analysis.intrinsic.shading, None);
     let lut = SrgbLut::default();
-    let original = rgb_image(&display.to_linear(opts.transfer), &lut);
-    let mut images = HashMap::new();
-    images.insert(Layer::Albedo, rgb_image(&albedo, &lut));
-    images.insert(Layer::HarmonizedAlbedo, rgb_image(&albedo, &lut));
-    let sh = grey_image(&shading, gain, true, &lut);
-    for l in [Layer::Shading, Layer::Lambertian, Layer::Refined] {
-        images.insert(l, sh.clone());
-    }
-    images.insert(Layer::Normals, normals_image(&dnormals));
-    let black = ColorImage::filled([dw, dh], Color32::BLACK);
-    images.insert(Layer::Depth, black.clone());
-    images.insert(Layer::Mask, black);
-    images.insert(Layer::Composite, original.clone());
-    images.insert(Layer::Original, original);
-    images.insert(Layer::Shadow, ColorImage::filled([dw, dh], Color32::WHITE));
+    // Layers that start out alike share one image (nothing is copied to
+    // make their textures; the live preview writes into the textures only).
+    let original = Arc::new(display_image(&display, opts.transfer, &lut));
+    let layer = |img: ColorImage| Arc::new(resize_image(&img, dw, dh));
+    let layers = &analysis.intrinsic;
+    let albedo_img = layer(rgb_image(&layers.albedo, &lut));
+    let sh = layer(grey_image(&layers.shading, gain, true, &lut));
+    let black = Arc::new(ColorImage::filled([dw, dh], Color32::BLACK));
+    let images = HashMap::from([
+        (Layer::Albedo, albedo_img.clone()),
+        (Layer::HarmonizedAlbedo, albedo_img),
+        (Layer::Shading, sh.clone()),
+        (Layer::Lambertian, sh.clone()),
+        (Layer::Refined, sh),
+        (Layer::Normals, layer(normals_image(&analysis.normals))),
+        (Layer::Depth, black.clone()),
+        (Layer::Mask, black),
+        (Layer::Composite, original.clone()),
+        (Layer::Original, original),
+        (
+            Layer::Shadow,
+            Arc::new(ColorImage::filled([dw, dh], Color32::WHITE)),
+        ),
+    ]);
     Ok(SceneData {
         path,
         full: Arc::new(full),
         display: Arc::new(display),
         scale,
         analysis: Arc::new(analysis),
-        albedo,
-        shading,
-        normals: dnormals,
         shading_gain: gain,
         images,
     })
+}
+
+/// A raster as a display image: its own codes when it is 8-bit sRGB (the
+/// display encoding), else decoded to linear and encoded.
+fn display_image(r: &Raster, transfer: crate::color::Transfer, lut: &SrgbLut) -> ColorImage {
+    match (r, transfer) {
+        (Raster::Rgb8(img), crate::color::Transfer::Srgb) => ColorImage::new(
+            [r.width(), r.height()],
+            img.pixels()
+                .map(|p| Color32::from_rgb(p[0], p[1], p[2]))
+                .collect(),
+        ),
+        _ => rgb_image(&r.to_linear(transfer), lut),
+    }
 }
 
 /// Looks for `mask.*` beside an object image that has no alpha (the layout of
@@ -249,7 +267,7 @@ pub fn load_object(
 ) -> Result<ObjectSource> {
     jc.stage(0)?;
     let (path, raster, mut mask_path) = match source {
-        Source::Demo => (None, demo::demo(demo_size.0, demo_size.1).object, None),
+        Source::Demo => (None, demo::object(demo_size.1).0, None),
         Source::File { path, mask } => (
             Some(path.clone()),
             load_raster(path, opts.limits)?,
@@ -326,7 +344,11 @@ pub fn display_placement(p: Placement, scale: f32) -> Placement {
     }
 }
 
-/// Pastes the object at `placement` onto the display background and analyses its crop.
+/// Pastes the object at `placement` onto the display background and
+/// analyses its crop: at `working` size (long side) and resized to the
+/// display crop when given and the crop is larger (the quick first pass,
+/// [`ObjectAnalysis::upsampled`]), else at the display resolution.
+#[allow(clippy::too_many_arguments)]
 pub fn analyse_placed(
     jc: &JobContext,
     id: u64,
@@ -335,6 +357,7 @@ pub fn analyse_placed(
     placement: Placement,
     stages: &Stages,
     opts: &Options,
+    working: Option<usize>,
 ) -> Result<Placed> {
     jc.stage(0)?;
     let dp = display_placement(placement, scene.scale);
@@ -355,14 +378,23 @@ pub fn analyse_placed(
     let crop = object_crop(&composite, &mask, &display_opts)
         .context("the object covers no pixel of the background at this placement")?;
     let rect = crop.rect;
-    let analysis = analyse_object(stages, crop, |step| -> Result<()> {
-        Ok(jc.stage(object_stage(step))?)
-    })?;
+    let progress = |step| -> Result<()> { Ok(jc.stage(object_stage(step))?) };
+    let (analysis, full_resolution) = match working {
+        Some(max) if crop.image.width.max(crop.image.height) > max => {
+            let small = crop.shrunk(max);
+            (
+                analyse_object(stages, small, progress)?.upsampled(crop),
+                false,
+            )
+        }
+        _ => (analyse_object(stages, crop, progress)?, true),
+    };
+    jc.stage(4)?;
     let estimate = analysis.matched_light(&scene.analysis.light);
     let display_size = (scene.display.width(), scene.display.height());
     let shadow =
         shadow_geometry(&scene.analysis.normals, display_size, &analysis, false).map(Arc::new);
-    jc.stage(4)?;
+    jc.stage(5)?;
     let surround = analysis.mask.map(|a| if a <= 0.0 { 1.0 } else { 0.0 });
     let gain = shading_gain(&analysis.intrinsic.shading, Some(&surround));
     let lut = SrgbLut::default();
@@ -392,6 +424,7 @@ pub fn analyse_placed(
         mask: Arc::new(mask),
         estimate,
         shading_gain: gain,
+        full_resolution,
         shadow,
         images,
     })

@@ -12,13 +12,34 @@
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc::{channel, Receiver, TryRecvError};
-use std::sync::{Arc, Condvar, Mutex};
+use std::sync::{Arc, Condvar, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 use crate::buffer::{Plane, Rgb};
 use crate::pipeline::{lambertian, reshade, AlbedoResult, ObjectAnalysis, Stages};
 
 use super::edit::{AlbedoControls, LightEdit};
+
+/// Asks the editor's window to repaint, from any thread. The window's
+/// context is attached on its first frame, so jobs can start before the
+/// window exists (decoding and analysis then overlap the window's creation);
+/// a job that finishes earlier is picked up by the first frame's poll.
+#[derive(Clone, Default)]
+pub struct Repaint(Arc<OnceLock<eframe::egui::Context>>);
+
+impl Repaint {
+    /// Attaches the window's context (the first call wins).
+    pub fn attach(&self, ctx: &eframe::egui::Context) {
+        let _ = self.0.set(ctx.clone());
+    }
+
+    /// Asks for a repaint once a context is attached (no-op before).
+    pub fn request(&self) {
+        if let Some(c) = self.0.get() {
+            c.request_repaint();
+        }
+    }
+}
 
 /// The error of a job the user cancelled.
 #[derive(Debug, thiserror::Error)]
@@ -30,7 +51,7 @@ pub struct Cancelled;
 pub struct JobContext {
     stage: Arc<AtomicUsize>,
     cancel: Arc<AtomicBool>,
-    ctx: Option<eframe::egui::Context>,
+    repaint: Repaint,
     /// When each stage was entered (for `--bench-open` and the job log).
     entered: Arc<Mutex<Vec<(usize, Instant)>>>,
 }
@@ -43,9 +64,7 @@ impl JobContext {
         if let Ok(mut e) = self.entered.lock() {
             e.push((i, Instant::now()));
         }
-        if let Some(c) = &self.ctx {
-            c.request_repaint();
-        }
+        self.repaint.request();
         Ok(())
     }
 
@@ -83,11 +102,11 @@ pub struct JobTiming {
 }
 
 impl<T: Send + 'static> Job<T> {
-    /// Starts `f` on a new thread; `ctx` is asked to repaint on progress and when done.
+    /// Starts `f` on a new thread; `repaint` is asked for a frame on progress and when done.
     pub fn spawn(
         name: impl Into<String>,
         stages: &'static [&'static str],
-        ctx: Option<eframe::egui::Context>,
+        repaint: Repaint,
         f: impl FnOnce(&JobContext) -> anyhow::Result<T> + Send + 'static,
     ) -> Self {
         let (tx, rx) = channel();
@@ -97,7 +116,7 @@ impl<T: Send + 'static> Job<T> {
         let jc = JobContext {
             stage: stage.clone(),
             cancel: cancel.clone(),
-            ctx: ctx.clone(),
+            repaint,
             entered: entered.clone(),
         };
         let name = name.into();
@@ -115,9 +134,7 @@ impl<T: Send + 'static> Job<T> {
                         Err(anyhow::anyhow!("internal error: {msg}"))
                     });
                 let _ = tx.send(result);
-                if let Some(c) = &jc.ctx {
-                    c.request_repaint();
-                }
+                jc.repaint.request();
             });
         if let Err(e) = spawned {
             // No thread: report it as the job's result.
@@ -275,9 +292,9 @@ pub struct ReshadeWorker {
 }
 
 impl ReshadeWorker {
-    /// Starts the thread; `ctx` is asked to repaint when a result is ready.
+    /// Starts the thread; `repaint` is asked for a frame when a result is ready.
     #[must_use]
-    pub fn new(stages: Stages, ctx: Option<eframe::egui::Context>) -> Self {
+    pub fn new(stages: Stages, repaint: Repaint) -> Self {
         let mailbox = Arc::new((
             Mutex::new(Mailbox {
                 request: None,
@@ -355,9 +372,7 @@ impl ReshadeWorker {
                     if tx.send(res).is_err() {
                         return;
                     }
-                    if let Some(c) = &ctx {
-                        c.request_repaint();
-                    }
+                    repaint.request();
                 }
             });
         Self {
@@ -449,7 +464,7 @@ mod tests {
             reshader: Arc::new(Slow),
             ..Stages::default()
         };
-        let mut w = ReshadeWorker::new(stages, None);
+        let mut w = ReshadeWorker::new(stages, Repaint::default());
         let mut last = 0;
         for i in 0..10 {
             let light = LightEdit {
@@ -487,7 +502,7 @@ mod tests {
     #[test]
     fn jobs_report_stages_and_cancel() {
         let (go_tx, go_rx) = std::sync::mpsc::channel::<()>();
-        let job = Job::spawn("test", &["one", "two"], None, move |jc| {
+        let job = Job::spawn("test", &["one", "two"], Repaint::default(), move |jc| {
             jc.stage(1)?;
             let _ = go_rx.recv();
             jc.check()?;
@@ -509,7 +524,7 @@ mod tests {
         };
         assert!(is_cancelled(&r.unwrap_err()));
         // A panicking job is an error, not a crash.
-        let job: Job<()> = Job::spawn("panics", &["x"], None, |_| panic!("boom"));
+        let job: Job<()> = Job::spawn("panics", &["x"], Repaint::default(), |_| panic!("boom"));
         let r = loop {
             if let Some(r) = job.poll() {
                 break r;

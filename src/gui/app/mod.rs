@@ -40,7 +40,7 @@ use super::render::{self, SrgbLut};
 use super::session::{
     self, display_placement, ExportRequest, ExportTarget, ObjectSource, Placed, SceneData, Source,
 };
-use super::worker::{is_cancelled, Job, ReshadeRequest, ReshadeWorker};
+use super::worker::{is_cancelled, Job, Repaint, ReshadeRequest, ReshadeWorker};
 use crate::export::ExportFormat;
 use crate::pipeline::AlbedoResult;
 
@@ -65,6 +65,11 @@ pub struct EditorConfig {
     pub options: Options,
     /// Long side of the display resolution the editor analyses and previews at.
     pub display_max: usize,
+    /// Long side the object's crop is first analysed at after each
+    /// placement (resized to the display crop, then refined at the display
+    /// resolution once the object rests): what makes a placement editable
+    /// quickly (`--bench-open`'s first edit and re-analysis).
+    pub working_size: usize,
     /// Size of the generated demo background.
     pub demo_size: (usize, usize),
     /// Inference backend shown in the status bar (set by the front end).
@@ -88,6 +93,7 @@ impl Default for EditorConfig {
             stages: Stages::default(),
             options: Options::default(),
             display_max: 1600,
+            working_size: WORKING_SIZE,
             demo_size: super::demo::DEMO_SIZE,
             backend_label: "built-in (CPU)".into(),
             recent_path: None,
@@ -108,6 +114,15 @@ pub struct Stats {
     pub last_reshade: Option<Duration>,
     /// Whole worker time of the last result.
     pub last_worker: Option<Duration>,
+    /// Where the last UI pass spent its time (`--bench-open` reports the
+    /// longest pass's parts).
+    pub frame_parts: Vec<(&'static str, Duration)>,
+}
+
+impl Stats {
+    fn part(&mut self, what: &'static str, since: Instant) {
+        self.frame_parts.push((what, since.elapsed()));
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -156,13 +171,17 @@ struct ExportUi {
 /// pixels are then sampled bilinearly from it; the shadow is soft).
 const PREVIEW_SHADOW_GRID: usize = 256;
 
+/// Default [`EditorConfig::working_size`].
+pub const WORKING_SIZE: usize = 384;
+
 /// How long placement input must rest before the object is re-analysed and an undo step recorded.
 const SETTLE: Duration = Duration::from_millis(250);
 
 /// The editor.
 pub struct EditorApp {
     config: EditorConfig,
-    ctx: Option<egui::Context>,
+    /// The window's repaint requests, shared with every job (attached on the first frame).
+    repaint: Repaint,
     started: bool,
     /// The current edit (what undo restores).
     pub edit: Edit,
@@ -170,6 +189,12 @@ pub struct EditorApp {
     scene: Option<Arc<SceneData>>,
     object: Option<Arc<ObjectSource>>,
     placed: Option<Placed>,
+    /// A display-resolution analysis of `placed`'s placement, shown once the
+    /// re-shading worker has answered for it (so its albedo and refined
+    /// shading land in the same frame, without a flash of the raw layers).
+    refining: Option<Placed>,
+    /// The `placed` analysis whose refinement was started.
+    refine_requested: Option<u64>,
     jobs: Jobs,
     requested_placement: Option<Placement>,
     next_object_id: u64,
@@ -247,15 +272,18 @@ impl EditorApp {
     pub fn new(config: EditorConfig) -> Self {
         let recent = RecentFiles::load(config.recent_path.clone());
         let autosave = Autosave::new(config.autosave_path.clone());
-        let reshade = ReshadeWorker::new(config.stages.clone(), None);
+        let repaint = Repaint::default();
+        let reshade = ReshadeWorker::new(config.stages.clone(), repaint.clone());
         Self {
-            ctx: None,
+            repaint,
             started: false,
             edit: Edit::default(),
             history: History::new(Edit::default()),
             scene: None,
             object: None,
             placed: None,
+            refining: None,
+            refine_requested: None,
             jobs: Jobs::default(),
             requested_placement: None,
             next_object_id: 1,
@@ -308,7 +336,21 @@ impl EditorApp {
     /// Whether any job runs, the placement waits for analysis, or re-shading is pending.
     #[must_use]
     pub fn is_busy(&self) -> bool {
-        self.jobs.any() || self.placement_pending() || self.reshade_pending() || !self.started
+        self.jobs.any()
+            || self.placement_pending()
+            || self.refinement_pending()
+            || self.reshade_pending()
+            || !self.started
+    }
+
+    /// Whether the shown analysis is the working-size one and its
+    /// refinement has not run (or waits for the re-shading worker).
+    fn refinement_pending(&self) -> bool {
+        self.refining.is_some()
+            || self
+                .placed
+                .as_ref()
+                .is_some_and(|p| !p.full_resolution && self.refine_requested != Some(p.id))
     }
 
     /// Whether the light can be dragged on the analysed scene: the background
@@ -320,6 +362,14 @@ impl EditorApp {
             && (self.object.is_none()
                 || (self.shown.is_some()
                     && self.placed.as_ref().map(|p| p.placement) == Some(self.edit.placement)))
+    }
+
+    /// Whether the object's analysis on screen was made at the display
+    /// resolution (`false`: the working-size pass, a refinement follows);
+    /// `None` before one is shown.
+    #[must_use]
+    pub fn analysed_at_display_resolution(&self) -> Option<bool> {
+        self.placed.as_ref().map(|p| p.full_resolution)
     }
 
     /// Stage timings of the last background jobs that finished, oldest first.
@@ -450,8 +500,8 @@ impl EditorApp {
 
     // ----- commands -----
 
-    fn ctx_clone(&self) -> Option<egui::Context> {
-        self.ctx.clone()
+    fn ctx_clone(&self) -> Repaint {
+        self.repaint.clone()
     }
 
     /// Opens a background (in a worker); errors are shown and keep the session.
@@ -705,10 +755,14 @@ impl EditorApp {
 
     // ----- the frame -----
 
-    fn start(&mut self, ctx: &egui::Context) {
+    /// Starts the session's work: the recovery check and the inputs' jobs.
+    /// The window calls it before it opens, so decoding and analysis overlap
+    /// the window's creation; otherwise the first frame does. Runs once.
+    pub fn start(&mut self) {
+        if self.started {
+            return;
+        }
         self.started = true;
-        self.ctx = Some(ctx.clone());
-        self.reshade = ReshadeWorker::new(self.config.stages.clone(), Some(ctx.clone()));
         match self.autosave.check() {
             Recovery::Nothing => {}
             Recovery::Offer(r) => self.recovery = Some(r),
@@ -745,6 +799,12 @@ impl EditorApp {
                     self.object_loaded(ctx, object, intent);
                 }
                 Ok(JobOutput::Placed(placed)) => self.set_placed(placed),
+                Ok(JobOutput::Refined(placed)) => {
+                    // Shown when the worker answers for it; dropped if the object moved.
+                    if self.placed.as_ref().map(|p| p.placement) == Some(placed.placement) {
+                        self.refining = Some(placed);
+                    }
+                }
                 Ok(JobOutput::Exported(path)) => {
                     self.notes.push(format!("exported {}", path.display()));
                     self.last_exported = Some(path);
@@ -761,6 +821,15 @@ impl EditorApp {
             }
         }
         if let Some(res) = self.reshade.poll() {
+            if self
+                .refining
+                .as_ref()
+                .is_some_and(|r| r.id == res.object_id)
+            {
+                if let Some(r) = self.refining.take() {
+                    self.set_placed(r);
+                }
+            }
             self.stats.last_reshade = res.reshaded.then_some(res.reshade_time);
             self.stats.last_worker = Some(res.total_time);
             if let Some(e) = &res.error {
@@ -832,6 +901,9 @@ impl EditorApp {
         }
         self.requested_placement = None;
         self.placed = None;
+        self.refining = None;
+        self.refine_requested = None;
+        self.jobs.cancel(JobKind::Refine);
         self.shown = None;
         self.history.reset(self.edit);
     }
@@ -918,29 +990,64 @@ impl EditorApp {
             return;
         }
         let p = self.edit.placement;
-        if self.placed.as_ref().map(|x| x.placement) == Some(p)
-            || self.requested_placement == Some(p)
-        {
+        if self.placed.as_ref().map(|x| x.placement) == Some(p) {
+            self.schedule_refinement(scene, object);
+            return;
+        }
+        if self.requested_placement == Some(p) {
             return;
         }
         self.requested_placement = Some(p);
+        // A refinement of the old placement is of no use any more.
+        self.jobs.cancel(JobKind::Refine);
+        self.refining = None;
+        let working = Some(self.config.working_size);
+        self.spawn_analysis(JobKind::Place, scene, object, p, working, None);
+    }
+
+    /// Analyses a resting working-size placement again at the display
+    /// resolution. It keeps the quick pass's light estimate, so the light
+    /// does not jump when the refinement is shown.
+    fn schedule_refinement(&mut self, scene: Arc<SceneData>, object: Arc<ObjectSource>) {
+        let Some(placed) = &self.placed else { return };
+        if placed.full_resolution
+            || self.refine_requested == Some(placed.id)
+            || self.jobs.is_running(JobKind::Place)
+        {
+            return;
+        }
+        self.refine_requested = Some(placed.id);
+        let (p, estimate) = (placed.placement, placed.estimate);
+        self.spawn_analysis(JobKind::Refine, scene, object, p, None, Some(estimate));
+    }
+
+    /// Starts the object's analysis at `p` as the job of `kind` (`Place`: at
+    /// the `working` size first; `Refine`: at the display resolution, keeping `estimate`).
+    fn spawn_analysis(
+        &mut self,
+        kind: JobKind,
+        scene: Arc<SceneData>,
+        object: Arc<ObjectSource>,
+        p: Placement,
+        working: Option<usize>,
+        estimate: Option<crate::light::Light>,
+    ) {
         let id = self.next_object_id;
         self.next_object_id += 1;
         let (stages, opts) = (self.config.stages.clone(), self.config.options);
-        let opts = Options {
-            max_size: self.config.display_max.max(opts.max_size),
-            ..opts
+        let name = match kind {
+            JobKind::Refine => "Refining the object at display resolution",
+            _ => "Analysing the object",
         };
-        let job = Job::spawn(
-            "Analysing the object",
-            session::PLACE_STAGES,
-            self.ctx_clone(),
-            move |jc| {
-                let placed = session::analyse_placed(jc, id, &scene, &object, p, &stages, &opts)?;
-                Ok(JobOutput::Placed(placed))
-            },
-        );
-        self.jobs.start(JobKind::Place, job);
+        let job = Job::spawn(name, session::PLACE_STAGES, self.ctx_clone(), move |jc| {
+            let placed =
+                session::analyse_placed(jc, id, &scene, &object, p, &stages, &opts, working)?;
+            Ok(match estimate {
+                Some(estimate) => JobOutput::Refined(Placed { estimate, ..placed }),
+                None => JobOutput::Placed(placed),
+            })
+        });
+        self.jobs.start(kind, job);
     }
 
     // ----- dialogs (rfd returns None without a portal; nothing happens then) -----
@@ -948,10 +1055,12 @@ impl EditorApp {
     /// One frame of the whole editor into `ui` (eframe's `App::ui` and the test harness call this).
     pub fn ui(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
-        if !self.started {
-            self.start(&ctx);
-        }
+        self.repaint.attach(&ctx);
+        self.start();
+        self.stats.frame_parts.clear();
+        let t = Instant::now();
         self.poll_jobs(&ctx);
+        self.stats.part("results landing", t);
         self.handle_shortcuts(&ctx);
 
         egui::Panel::top("relight-menu").show(ui, |ui| self.menu_ui(ui));
@@ -1004,7 +1113,10 @@ impl EditorApp {
             }
         }
         self.schedule_reshade();
+        let t = Instant::now();
         self.update_preview();
+        self.stats.part("live preview", t);
+        let t = Instant::now();
         let central = egui::CentralPanel::default()
             .frame(egui::Frame::new().fill(Color32::from_gray(16)))
             .show(ui, |ui| {
@@ -1012,6 +1124,7 @@ impl EditorApp {
                 ui.max_rect()
             })
             .inner;
+        self.stats.part("panes", t);
         self.handle_dropped_files(&ctx, central);
         self.drop_overlay(ui, central);
         self.errors_ui(&ctx);

@@ -6,7 +6,10 @@ use super::*;
 impl EditorApp {
     /// Sends the re-shading worker the current edit when it changed.
     pub(super) fn schedule_reshade(&mut self) {
-        let Some(p) = &self.placed else { return };
+        // A refinement waiting to be shown is what the worker answers for next.
+        let Some(p) = self.refining.as_ref().or(self.placed.as_ref()) else {
+            return;
+        };
         let key = self.reshade_key(p.id);
         if self.last_request == Some(key) {
             return;
