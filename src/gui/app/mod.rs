@@ -1010,9 +1010,13 @@ impl EditorApp {
     /// does not jump when the refinement is shown.
     fn schedule_refinement(&mut self, scene: Arc<SceneData>, object: Arc<ObjectSource>) {
         let Some(placed) = &self.placed else { return };
+        // After the quick pass is on screen and re-shaded: the refinement
+        // would otherwise compete with that first preview for the cores.
         if placed.full_resolution
             || self.refine_requested == Some(placed.id)
             || self.jobs.is_running(JobKind::Place)
+            || self.shown.is_none()
+            || self.reshade_pending()
         {
             return;
         }
