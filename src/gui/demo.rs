@@ -15,19 +15,6 @@ use crate::raster::Raster;
 /// Default size of the demo background.
 pub const DEMO_SIZE: (usize, usize) = (1200, 800);
 
-/// The demo's inputs.
-#[derive(Clone, Debug)]
-pub struct Demo {
-    /// The room, 8-bit sRGB.
-    pub background: Raster,
-    /// The ball with its mask as alpha, 8-bit sRGB + alpha.
-    pub object: Raster,
-    /// The ball's mask (the object's alpha).
-    pub object_mask: Plane,
-    /// The room's light (direction times strength) and ambient.
-    pub light: (Vec3, f32),
-}
-
 fn hash(x: i64, y: i64, seed: u64) -> f32 {
     let mut r = crate::synthetic::SplitMix64::new(
         seed ^ (x as u64).wrapping_mul(0x9E37_79B9) ^ (y as u64).wrapping_mul(0x85EB_CA6B),
@@ -165,15 +152,10 @@ pub fn ball(size: usize) -> (Rgb, Plane) {
     (image, sc.mask.crop(rect))
 }
 
-/// The demo room at `width x height`, 8-bit sRGB, with its light
-/// (direction times strength, ambient).
+/// The demo room at `width x height`, 8-bit sRGB (its light: [`room`]).
 #[must_use]
-pub fn background(width: usize, height: usize) -> (Raster, (Vec3, f32)) {
-    let (room, light, ambient) = room(width, height);
-    (
-        Raster::from_linear_u8(&room, Transfer::Srgb),
-        (light, ambient),
-    )
+pub fn background(width: usize, height: usize) -> Raster {
+    Raster::from_linear_u8(&room(width, height).0, Transfer::Srgb)
 }
 
 /// The demo ball sized to a room `height` pixels tall, 8-bit sRGB with its
@@ -196,39 +178,24 @@ pub fn object(height: usize) -> (Raster, Plane) {
     (object, object_mask)
 }
 
-/// The whole demo at `width x height` (the editor's jobs generate the
-/// room and the ball separately, [`background`] and [`object`]).
-#[must_use]
-pub fn demo(width: usize, height: usize) -> Demo {
-    let (background, light) = background(width, height);
-    let (object, object_mask) = object(height);
-    Demo {
-        background,
-        object,
-        object_mask,
-        light,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn demo_is_deterministic_and_meaningful() {
-        let a = demo(240, 160);
-        let b = demo(240, 160);
-        assert_eq!(a.background.width(), 240);
-        let (Raster::Rgb8(x), Raster::Rgb8(y)) = (&a.background, &b.background) else {
+        let (a, b) = (background(240, 160), background(240, 160));
+        assert_eq!(a.width(), 240);
+        let (Raster::Rgb8(x), Raster::Rgb8(y)) = (&a, &b) else {
             panic!("8-bit background");
         };
         assert_eq!(x, y);
         // The object has a soft alpha with both inside and outside pixels.
-        let m = &a.object_mask;
+        let m = &object(160).1;
         assert!(m.data.iter().any(|&v| v > 0.99) && m.data.contains(&0.0));
         assert!(m.data.iter().any(|&v| v > 0.05 && v < 0.95));
         // The room is lit from the left: the wall's left is brighter than its right.
-        let lin = a.background.to_linear(Transfer::Srgb);
+        let lin = a.to_linear(Transfer::Srgb);
         let lum = |x: usize| crate::color::luminance(lin.get(x, 10));
         let left: f32 = (0..20).map(lum).sum();
         let right: f32 = (100..120).map(lum).sum();

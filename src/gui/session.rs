@@ -112,9 +112,6 @@ pub struct Placed {
     pub placement: Placement,
     /// The analysis of the display-resolution composite's crop (`rect` in display pixels).
     pub analysis: Arc<ObjectAnalysis>,
-    /// The naive paste at display resolution, and its mask.
-    pub composite: Arc<Raster>,
-    pub mask: Arc<Plane>,
     /// The scene's light in the crop's shading units ([`ObjectAnalysis::matched_light`]).
     pub estimate: Light,
     /// Display brightness of the crop's shading.
@@ -168,7 +165,7 @@ pub fn load_scene(
 ) -> Result<SceneData> {
     jc.stage(0)?;
     let (path, full) = match source {
-        Source::Demo => (None, demo::background(demo_size.0, demo_size.1).0),
+        Source::Demo => (None, demo::background(demo_size.0, demo_size.1)),
         Source::File { path, .. } => (Some(path.clone()), load_raster(path, opts.limits)?),
     };
     if full.width() < 8 || full.height() < 8 {
@@ -420,8 +417,6 @@ pub fn analyse_placed(
         id,
         placement,
         analysis: Arc::new(analysis),
-        composite: Arc::new(composite),
-        mask: Arc::new(mask),
         estimate,
         shading_gain: gain,
         full_resolution,
