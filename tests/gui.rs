@@ -116,6 +116,71 @@ fn dragging_on_the_sphere_sets_the_light_and_undo_restores_it() {
     assert_eq!(h.state().edit.light, after);
 }
 
+/// While the light is dragged the panes show a preview computed at their
+/// own scale (drawn over the layer textures); once the pointer is released
+/// it is redrawn at display resolution, the same pixels as a light set
+/// without dragging.
+#[test]
+fn a_light_drag_previews_at_pane_scale_and_redraws_at_rest() {
+    let cfg = EditorConfig {
+        demo_size: (900, 600),
+        display_max: 900,
+        ..config()
+    };
+    let mut h = harness(EditorApp::new(cfg));
+    // Lambertian only: the refined shading would land at its own time.
+    h.state_mut().edit.reshading = false;
+    settle(&mut h);
+    assert!(h.state().is_ready(), "{:?}", h.state().errors());
+    let pane = h.get_by_label("Composite pane").rect();
+    let shot = |h: &mut Harness<'static, EditorApp>| crop(&h.render().unwrap(), pane, 1.0);
+    let rect = h.get_by_label(SPHERE).rect();
+    let (from, to) = (
+        rect.center() + Vec2::new(0.3 * rect.width(), 0.0),
+        rect.center() + Vec2::new(-0.3 * rect.width(), -0.2 * rect.height()),
+    );
+    // Press and move, not released.
+    h.hover_at(from);
+    h.step();
+    h.drag_at(from);
+    h.step();
+    for i in 1..=4 {
+        h.hover_at(from + (to - from) * (i as f32 / 4.0));
+        h.step();
+    }
+    h.step();
+    let scale = h.state().stats.preview_scale;
+    assert!(scale > 0.1 && scale < 0.9, "drag frames at scale {scale}");
+    let during = shot(&mut h);
+    h.drop_at(to);
+    h.step();
+    settle(&mut h);
+    assert_eq!(h.state().stats.preview_scale, 1.0, "not redrawn at rest");
+    let rest = shot(&mut h);
+    // The same light set without a drag: display resolution throughout.
+    let light = h.state().edit.light;
+    h.state_mut().edit.light = LightEdit::default().with_direction(glam::Vec3::new(0.6, 0.5, 0.6));
+    settle(&mut h);
+    h.state_mut().edit.light = light;
+    settle(&mut h);
+    assert_eq!(h.state().stats.preview_scale, 1.0);
+    let direct = shot(&mut h);
+    let differ = |x: &image::RgbaImage, y: &image::RgbaImage, tol: i32| {
+        x.pixels()
+            .zip(y.pixels())
+            .filter(|(p, q)| (0..3).any(|c| (i32::from(p[c]) - i32::from(q[c])).abs() > tol))
+            .count()
+    };
+    let n = rest.pixels().len();
+    assert!(
+        differ(&rest, &direct, 2) * 1000 <= n,
+        "the rest frame is not the display-resolution one"
+    );
+    // The drag frame showed the same picture, coarser.
+    let off = differ(&during, &rest, 24);
+    assert!(off * 50 <= n, "{off} of {n} pixels far off during the drag");
+}
+
 #[test]
 fn dragging_the_shadow_sets_the_light_and_undo_restores_it() {
     let mut h = demo_harness();

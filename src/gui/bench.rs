@@ -40,6 +40,8 @@ pub struct Row {
     pub refine_latency_ms: f64,
     /// Largest display region the shadow covered during the drag (pixels; 0: no shadow).
     pub shadow_px: usize,
+    /// Smallest preview scale of the drag frames (output pixels per display pixel).
+    pub preview_scale: f32,
 }
 
 /// The bench's state machine, driven from the app's input hook and frame.
@@ -120,6 +122,7 @@ impl BenchDrag {
                             frame_cpu_ms: Vec::new(),
                             refine_latency_ms: f64::NAN,
                             shadow_px: 0,
+                            preview_scale: 1.0,
                         });
                         let start = c + Vec2::new(r, 0.0);
                         raw.events.push(egui::Event::PointerMoved(start));
@@ -175,6 +178,9 @@ impl BenchDrag {
                 }
                 let shadow = app.shadow_region().map_or(0, |r| r.width * r.height);
                 row.shadow_px = row.shadow_px.max(shadow);
+                if matches!(self.phase, Phase::Dragging(_)) && app.stats.preview_scale > 0.0 {
+                    row.preview_scale = row.preview_scale.min(app.stats.preview_scale);
+                }
             }
         }
         self.last_frame = Some(now);
@@ -226,11 +232,11 @@ impl BenchDrag {
                 (w * h) as f64 / 1e6
             );
         }
-        s += "| scenario | crop recomputed | shadow region (largest) | live preview per drag frame (mean / p95 / max) | UI pass (mean / p95) | frame CPU (mean / p95) | frame interval (mean / p95) | last drag event -> refined result |\n";
+        s += "| scenario | crop recomputed | shadow region (largest) | live preview per drag frame (at scale; mean / p95 / max) | UI pass (mean / p95) | frame CPU (mean / p95) | frame interval (mean / p95) | last drag event -> refined result |\n";
         s += "|---|---|---|---|---|---|---|---|\n";
         for r in &self.rows {
             s += &format!(
-                "| {} | {}x{} ({:.2} MP) | {} | {:.1} / {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} ms |\n",
+                "| {} | {}x{} ({:.2} MP) | {} | {:.2}: {:.1} / {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} ms |\n",
                 r.scenario,
                 r.crop.0,
                 r.crop.1,
@@ -240,6 +246,7 @@ impl BenchDrag {
                 } else {
                     format!("{:.2} MP", r.shadow_px as f64 / 1e6)
                 },
+                r.preview_scale,
                 mean(&r.preview_ms),
                 pct(&r.preview_ms, 0.95),
                 pct(&r.preview_ms, 1.0),

@@ -56,6 +56,78 @@ pub struct PreviewPixels {
     pub lambertian: Vec<[u8; 4]>,
 }
 
+/// One crop pixel of the live preview: the composite (RGBA8), and the grey
+/// codes of the shading shown (refined when given, else Lambertian) and of
+/// the Lambertian composite shading. Shared by the display-resolution
+/// [`preview`] and the pane-scale [`preview_scaled`], so both show the same
+/// relighting.
+struct Relighter<'a> {
+    object: &'a ObjectAnalysis,
+    light: &'a LightEdit,
+    l: crate::light::Light,
+    harmonized: &'a Rgb,
+    refined: Option<&'a Plane>,
+    shading_gain: f32,
+    white: bool,
+    lut: &'a SrgbLut,
+}
+
+impl<'a> Relighter<'a> {
+    fn new(
+        object: &'a ObjectAnalysis,
+        light: &'a LightEdit,
+        harmonized: &'a Rgb,
+        refined: Option<&'a Plane>,
+        shading_gain: f32,
+        lut: &'a SrgbLut,
+    ) -> Self {
+        Self {
+            object,
+            light,
+            l: light.light(),
+            harmonized,
+            refined,
+            shading_gain,
+            white: light.is_white(),
+            lut,
+        }
+    }
+
+    /// `(composite, shading grey, Lambertian grey)` of crop pixel `i`.
+    #[inline]
+    fn at(&self, i: usize) -> ([u8; 4], u8, u8) {
+        let (object, l, lut) = (self.object, &self.l, self.lut);
+        let a = object.mask.data[i];
+        let sb = object.intrinsic.shading.data[i];
+        let d = object.normals.data[i].dot(l.direction).max(0.0);
+        let sl = a * (d + l.ambient) + (1.0 - a) * sb;
+        let s = self.refined.map_or(sl, |r| r.data[i]);
+        let px = if a <= 0.0 {
+            object.image.data[i]
+        } else {
+            let t = if self.white {
+                [1.0; 3]
+            } else {
+                self.light.tint(d, l.ambient)
+            };
+            let c = composite_tint(a, t, object.intrinsic.tint_at(i));
+            let hc = self.harmonized.data[i];
+            [0, 1, 2].map(|k| hc[k] * s * c[k])
+        };
+        let gl = lut.encode(sl * self.shading_gain);
+        let g = if self.refined.is_some() {
+            lut.encode(s * self.shading_gain)
+        } else {
+            gl
+        };
+        (
+            [lut.encode(px[0]), lut.encode(px[1]), lut.encode(px[2]), 255],
+            g,
+            gl,
+        )
+    }
+}
+
 /// The per-frame fast path: Lambertian shading for `light`, the given
 /// `refined` shading (or the Lambertian one), times the cached harmonized
 /// albedo, encoded for display, in one pass over the crop. `shading_gain`
@@ -71,13 +143,11 @@ pub fn preview(
     lut: &SrgbLut,
 ) -> PreviewPixels {
     let (w, h) = (object.mask.width, object.mask.height);
-    let l = light.light();
-    let ld = l.direction;
     let n = w * h;
     let mut composite = vec![[0u8, 0, 0, 255]; n];
     let mut shading = vec![[0u8, 0, 0, 255]; n];
     let mut lamb = vec![[0u8, 0, 0, 255]; n];
-    let white = light.is_white();
+    let px = Relighter::new(object, light, harmonized, refined, shading_gain, lut);
     composite
         .par_chunks_mut(w.max(1))
         .zip(shading.par_chunks_mut(w.max(1)))
@@ -85,31 +155,8 @@ pub fn preview(
         .enumerate()
         .for_each(|(y, ((crow, srow), lrow))| {
             for x in 0..w {
-                let i = y * w + x;
-                let a = object.mask.data[i];
-                let sb = object.intrinsic.shading.data[i];
-                let d = object.normals.data[i].dot(ld).max(0.0);
-                let sl = a * (d + l.ambient) + (1.0 - a) * sb;
-                let s = refined.map_or(sl, |r| r.data[i]);
-                let px = if a <= 0.0 {
-                    object.image.data[i]
-                } else {
-                    let t = if white {
-                        [1.0; 3]
-                    } else {
-                        light.tint(d, l.ambient)
-                    };
-                    let c = composite_tint(a, t, object.intrinsic.tint_at(i));
-                    let hc = harmonized.data[i];
-                    [0, 1, 2].map(|k| hc[k] * s * c[k])
-                };
-                crow[x] = [lut.encode(px[0]), lut.encode(px[1]), lut.encode(px[2]), 255];
-                let gl = lut.encode(sl * shading_gain);
-                let g = if refined.is_some() {
-                    lut.encode(s * shading_gain)
-                } else {
-                    gl
-                };
+                let (c, g, gl) = px.at(y * w + x);
+                crow[x] = c;
                 srow[x] = [g, g, g, 255];
                 lrow[x] = [gl, gl, gl, 255];
             }
@@ -204,7 +251,6 @@ pub fn preview_region(
             }
             // ... and the shadow on the background's share of each pixel.
             let Some(sh) = shadow else { return };
-            let scale = |v: u8, k: f32| lut.encode(decode[v as usize] * k);
             let crop_span = span(crop, y);
             sh.for_each_in_row(y, region.x, region.x + region.width, |x, d| {
                 let a = if crop_span.is_some_and(|(c0, c1)| x >= c0 && x < c1) {
@@ -212,21 +258,135 @@ pub fn preview_region(
                 } else {
                     0.0
                 };
-                if a >= 1.0 {
-                    return;
-                }
                 let r = x - region.x;
-                let f = d.map(|v| 1.0 - (1.0 - a) * v);
-                let fl = crate::color::luminance(f);
-                let c = crow[r];
-                crow[r] =
-                    Color32::from_rgb(scale(c.r(), f[0]), scale(c.g(), f[1]), scale(c.b(), f[2]));
-                srow[r] = Color32::from_gray(scale(srow[r].r(), fl));
-                lrow[r] = Color32::from_gray(scale(lrow[r].r(), fl));
-                hrow[r] = Color32::from_gray(lut.encode(fl));
+                let px = [&mut crow[r], &mut srow[r], &mut lrow[r], &mut hrow[r]];
+                darken(px, d, a, &decode, lut);
             });
         });
     let size = [region.width, region.height];
+    RegionImages {
+        region,
+        composite: ColorImage::new(size, comp),
+        shading: ColorImage::new(size, shading),
+        lambertian: ColorImage::new(size, lamb),
+        shadow: ColorImage::new(size, shad),
+    }
+}
+
+/// Applies the shadow's darkening `d` to the background's share `1 - a`
+/// of one pixel of the four region images (composite, shading shown,
+/// Lambertian, shadow), decoding and re-encoding the display codes as the
+/// export does in linear light.
+#[inline]
+fn darken(px: [&mut Color32; 4], d: [f32; 3], a: f32, decode: &[f32], lut: &SrgbLut) {
+    if a >= 1.0 {
+        return;
+    }
+    let [c, s, l, h] = px;
+    let scale = |v: u8, k: f32| lut.encode(decode[v as usize] * k);
+    let f = d.map(|v| 1.0 - (1.0 - a) * v);
+    let fl = crate::color::luminance(f);
+    *c = Color32::from_rgb(scale(c.r(), f[0]), scale(c.g(), f[1]), scale(c.b(), f[2]));
+    *s = Color32::from_gray(scale(s.r(), fl));
+    *l = Color32::from_gray(scale(l.r(), fl));
+    *h = Color32::from_gray(lut.encode(fl));
+}
+
+/// What the pane-scale preview relights: the placed object's analysis, the
+/// light, the cached harmonized albedo and the refined shading when current.
+pub struct PreviewInputs<'a> {
+    pub object: &'a ObjectAnalysis,
+    pub light: &'a LightEdit,
+    pub harmonized: &'a Rgb,
+    pub refined: Option<&'a Plane>,
+    pub shading_gain: f32,
+}
+
+/// The live preview over the display `region` at `scale` output pixels per
+/// display pixel (0 < scale <= 1): what [`preview`] and [`preview_region`]
+/// give, sampled at the nearest display pixel of each output pixel. While
+/// the light is dragged the panes show the display images at a fraction of
+/// their resolution (a 2x2 grid in a 1440x900 window: about 0.4), so
+/// computing, encoding and uploading every display pixel is wasted; at rest
+/// the editor redraws at display resolution. The images are
+/// `ceil(region * scale)` pixels.
+#[must_use]
+pub fn preview_scaled(
+    region: Rect,
+    scale: f32,
+    inputs: &PreviewInputs<'_>,
+    base: &RegionBase<'_>,
+    shadow: Option<&ShadowLayer>,
+    lut: &SrgbLut,
+) -> RegionImages {
+    let decode = crate::color::Transfer::Srgb.lut_u8();
+    let scale = if scale.is_finite() {
+        scale.clamp(1e-3, 1.0)
+    } else {
+        1.0
+    };
+    let ow = ((region.width as f32 * scale).ceil() as usize).clamp(1, region.width.max(1));
+    let oh = ((region.height as f32 * scale).ceil() as usize).clamp(1, region.height.max(1));
+    let (sx, sy) = (
+        region.width as f32 / ow as f32,
+        region.height as f32 / oh as f32,
+    );
+    // The display column of each output column (nearest sample).
+    let cols: Vec<usize> = (0..ow)
+        .map(|o| region.x + (((o as f32 + 0.5) * sx) as usize).min(region.width.saturating_sub(1)))
+        .collect();
+    let object = inputs.object;
+    let crop = object.rect;
+    let relight = Relighter::new(
+        object,
+        inputs.light,
+        inputs.harmonized,
+        inputs.refined,
+        inputs.shading_gain,
+        lut,
+    );
+    let bw = base.composite.width();
+    let n = ow * oh;
+    let mut comp = vec![Color32::BLACK; n];
+    let mut shading = vec![Color32::BLACK; n];
+    let mut lamb = vec![Color32::BLACK; n];
+    let mut shad = vec![Color32::WHITE; n];
+    comp.par_chunks_mut(ow)
+        .zip(shading.par_chunks_mut(ow))
+        .zip(lamb.par_chunks_mut(ow))
+        .zip(shad.par_chunks_mut(ow))
+        .enumerate()
+        .for_each(|(oy, (((crow, srow), lrow), hrow))| {
+            let y =
+                region.y + (((oy as f32 + 0.5) * sy) as usize).min(region.height.saturating_sub(1));
+            let in_crop_row = y >= crop.y && y < crop.y + crop.height;
+            for (o, &x) in cols.iter().enumerate() {
+                let j = y * bw + x;
+                if let (Some(&c), Some(&s)) =
+                    (base.composite.pixels.get(j), base.shading.pixels.get(j))
+                {
+                    crow[o] = c;
+                    srow[o] = s;
+                    lrow[o] = s;
+                }
+                let mut a = 0.0;
+                if in_crop_row && x >= crop.x && x < crop.x + crop.width {
+                    let i = (y - crop.y) * crop.width + (x - crop.x);
+                    let (c, g, gl) = relight.at(i);
+                    crow[o] = Color32::from_rgb(c[0], c[1], c[2]);
+                    a = object.mask.data[i];
+                    if a > 0.0 {
+                        srow[o] = Color32::from_gray(g);
+                        lrow[o] = Color32::from_gray(gl);
+                    }
+                }
+                if let Some(d) = shadow.and_then(|sh| sh.darkening_at(x, y)) {
+                    let px = [&mut crow[o], &mut srow[o], &mut lrow[o], &mut hrow[o]];
+                    darken(px, d, a, &decode, lut);
+                }
+            }
+        });
+    let size = [ow, oh];
     RegionImages {
         region,
         composite: ColorImage::new(size, comp),
@@ -302,6 +462,69 @@ mod tests {
             for k in 0..3 {
                 let exact = crate::color::encode_u8(Transfer::Srgb, want[k]);
                 assert!((i32::from(px[k]) - i32::from(exact)).abs() <= 1, "{i} {k}");
+            }
+        }
+    }
+
+    /// At scale 1 the pane-scale preview is the display one; at 0.5 each
+    /// output pixel is the display preview's pixel it samples.
+    #[test]
+    fn the_pane_scale_preview_samples_the_display_one() {
+        let object = small_object();
+        let light = LightEdit::from_light(&crate::light::Light::new(
+            Vec3::new(0.5, 0.3, 0.8),
+            0.9,
+            0.2,
+        ));
+        let (alb, _) = AlbedoControls::default().albedo(&StatisticsHarmonizer, &object);
+        let lut = SrgbLut::default();
+        let r = object.rect;
+        let (bw, bh) = (r.x + r.width + 10, r.y + r.height + 7);
+        let base_c = ColorImage::new(
+            [bw, bh],
+            (0..bw * bh)
+                .map(|i| Color32::from_gray((i % 251) as u8))
+                .collect(),
+        );
+        let base_s = ColorImage::new([bw, bh], vec![Color32::from_gray(90); bw * bh]);
+        let base = RegionBase {
+            composite: &base_c,
+            shading: &base_s,
+        };
+        let region = Rect {
+            x: r.x.saturating_sub(3),
+            y: r.y,
+            width: r.width + 8,
+            height: r.height + 5,
+        };
+        let px = preview(&object, &light, &alb.harmonized, None, 1.0, &lut);
+        let full = preview_region(region, &px, &object.mask, &base, None, &lut);
+        let inputs = PreviewInputs {
+            object: &object,
+            light: &light,
+            harmonized: &alb.harmonized,
+            refined: None,
+            shading_gain: 1.0,
+        };
+        let same = preview_scaled(region, 1.0, &inputs, &base, None, &lut);
+        assert!(same.composite == full.composite);
+        assert!(same.shading == full.shading && same.lambertian == full.lambertian);
+        let half = preview_scaled(region, 0.5, &inputs, &base, None, &lut);
+        let [ow, oh] = half.composite.size;
+        assert_eq!(
+            [ow, oh],
+            [region.width.div_ceil(2), region.height.div_ceil(2)]
+        );
+        let (sx, sy) = (
+            region.width as f32 / ow as f32,
+            region.height as f32 / oh as f32,
+        );
+        for oy in 0..oh {
+            for ox in 0..ow {
+                let x = ((ox as f32 + 0.5) * sx) as usize;
+                let y = ((oy as f32 + 0.5) * sy) as usize;
+                let want = full.composite.pixels[y * region.width + x];
+                assert_eq!(half.composite.pixels[oy * ow + ox], want, "{ox},{oy}");
             }
         }
     }

@@ -18,7 +18,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use eframe::egui::{
-    self, Color32, ColorImage, Key, Pos2, Rect as ERect, Sense, TextureHandle, TextureOptions, Vec2,
+    self, Color32, Key, Pos2, Rect as ERect, Sense, TextureHandle, TextureOptions, Vec2,
 };
 
 use crate::buffer::{Plane, Rect};
@@ -108,6 +108,9 @@ impl Default for EditorConfig {
 pub struct Stats {
     /// Duration of each live-preview update (fast path, incl. texture upload).
     pub preview_times: Vec<Duration>,
+    /// Output pixels per display pixel of the last live-preview update (1:
+    /// display resolution; less while dragging, at the panes' scale).
+    pub preview_scale: f32,
     /// When the newest refined result was shown, and its generation.
     pub refined_shown: Option<(u64, Instant)>,
     /// Time in the re-shader of the last result.
@@ -237,8 +240,17 @@ pub struct EditorApp {
     shortcuts_open: bool,
     /// Drags in the composite pane set the light from the shadow's tip.
     shadow_tool: bool,
-    /// The display region the shadow covered on the last preview (redrawn when it moves).
+    /// The display region the shadow covered in the layer textures (redrawn when it moves).
     shadow_rect: Option<Rect>,
+    /// Whether the layer textures show `shown` at display resolution (else a
+    /// drag frame showed it at pane scale, in `overlays`).
+    shown_full: bool,
+    /// Physical pixels per display pixel of the largest pane drawn last frame.
+    pane_scale: f32,
+    /// Pane-scale images of the live preview drawn over the layer textures
+    /// while the light is dragged, and the display region they cover.
+    overlays: HashMap<Layer, TextureHandle>,
+    overlay_region: Option<Rect>,
     /// The display region where the layer textures differ from the scene's
     /// images (the object's crops and shadows since the scene was set).
     dirty: Option<Rect>,
@@ -326,6 +338,10 @@ impl EditorApp {
             shortcuts_open: false,
             shadow_tool: config.shadow_tool,
             shadow_rect: None,
+            shown_full: false,
+            pane_scale: 1.0,
+            overlays: HashMap::new(),
+            overlay_region: None,
             dirty: None,
             config,
         }
@@ -905,6 +921,7 @@ impl EditorApp {
         self.refine_requested = None;
         self.jobs.cancel(JobKind::Refine);
         self.shown = None;
+        self.clear_overlays();
         self.history.reset(self.edit);
     }
 
@@ -957,6 +974,7 @@ impl EditorApp {
             ..placed
         });
         self.shown = None;
+        self.clear_overlays();
         // The old shadow's region was restored with the rest.
         self.shadow_rect = None;
     }
@@ -1118,7 +1136,10 @@ impl EditorApp {
         }
         self.schedule_reshade();
         let t = Instant::now();
-        self.update_preview();
+        // While a pointer is down (a light drag, a slider) the preview is
+        // computed at the panes' scale; once it is up, at display resolution.
+        let live = ctx.input(|i| i.pointer.any_down());
+        self.update_preview(&ctx, live);
         self.stats.part("live preview", t);
         let t = Instant::now();
         let central = egui::CentralPanel::default()

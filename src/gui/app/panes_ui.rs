@@ -23,11 +23,15 @@ impl EditorApp {
                 .collect(),
         };
         self.composite_at = None;
+        let mut scale = 0.0f32;
         for (layer, rect) in layers {
-            self.pane_ui(ui, layer, rect.shrink(2.0), size, &scene);
+            scale = scale.max(self.pane_ui(ui, layer, rect.shrink(2.0), size, &scene));
         }
+        // Physical pixels per display pixel: the live preview's scale while dragging.
+        self.pane_scale = scale * ui.ctx().pixels_per_point();
     }
 
+    /// Draws one pane and handles its input; returns its scale (points per display pixel).
     pub(super) fn pane_ui(
         &mut self,
         ui: &mut egui::Ui,
@@ -35,7 +39,7 @@ impl EditorApp {
         rect: ERect,
         size: Vec2,
         scene: &Arc<SceneData>,
-    ) {
+    ) -> f32 {
         let id = ui.scope_id().with(("pane", layer));
         let resp = ui.interact(rect, id, Sense::click_and_drag());
         resp.widget_info(|| {
@@ -76,6 +80,12 @@ impl EditorApp {
             }
         } else if let Some(t) = self.textures.get(&shown_layer) {
             painter.image(t.id(), at.image_rect(), uv, Color32::WHITE);
+            // A drag frame's pane-scale preview over the layer's region.
+            if let (Some(o), Some(r)) = (self.overlays.get(&shown_layer), self.overlay_region) {
+                let min = at.to_screen(Vec2::new(r.x as f32, r.y as f32));
+                let size = Vec2::new(r.width as f32, r.height as f32) * at.scale;
+                painter.image(o.id(), ERect::from_min_size(min, size), uv, Color32::WHITE);
+            }
         }
         // Title.
         let title = if shown_layer != layer {
@@ -186,6 +196,7 @@ impl EditorApp {
                 }
             }
         }
+        at.scale
     }
 
     /// Sets the light's direction so the shadow of the object's top falls at
