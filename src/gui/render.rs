@@ -17,6 +17,7 @@ use super::edit::LightEdit;
 /// Display encoding: linear light to 8-bit sRGB through a table indexed by
 /// `v` itself (no `powf` or `sqrt` per pixel). 16384 steps: near black,
 /// where sRGB is steepest, one step is 0.2 of an 8-bit code.
+#[derive(Clone)]
 pub struct SrgbLut {
     table: Vec<u8>,
 }

@@ -251,6 +251,8 @@ pub struct EditorApp {
     /// while the light is dragged, and the display region they cover.
     overlays: HashMap<Layer, TextureHandle>,
     overlay_region: Option<Rect>,
+    /// The display-resolution preview computing off the UI thread, for this edit.
+    display_pass: Option<(ShownKey, std::sync::mpsc::Receiver<preview::PreviewOut>)>,
     /// The display region where the layer textures differ from the scene's
     /// images (the object's crops and shadows since the scene was set).
     dirty: Option<Rect>,
@@ -342,6 +344,7 @@ impl EditorApp {
             pane_scale: 1.0,
             overlays: HashMap::new(),
             overlay_region: None,
+            display_pass: None,
             dirty: None,
             config,
         }
@@ -349,13 +352,15 @@ impl EditorApp {
 
     // ----- queries (tests, bench, screenshots) -----
 
-    /// Whether any job runs, the placement waits for analysis, or re-shading is pending.
+    /// Whether any job runs, the placement waits for analysis, re-shading
+    /// is pending, or the panes still show a pane-scale preview.
     #[must_use]
     pub fn is_busy(&self) -> bool {
         self.jobs.any()
             || self.placement_pending()
             || self.refinement_pending()
             || self.reshade_pending()
+            || (self.shown.is_some() && !self.shown_full)
             || !self.started
     }
 

@@ -58,15 +58,9 @@ impl EditorApp {
         self.overlay_region = None;
     }
 
-    /// The fast path: recomputes and uploads the object's crop when the light,
-    /// the albedo or the refined shading changed. `live` (a drag in
-    /// progress): at the panes' scale, as overlay images over the layer
-    /// textures; else, or once the drag ends, at display resolution into the
-    /// layer textures themselves.
-    pub(super) fn update_preview(&mut self, ctx: &egui::Context, live: bool) {
-        let (Some(p), Some(scene)) = (&self.placed, &self.scene) else {
-            return;
-        };
+    /// What the live preview would show now, owned (`None`: nothing placed).
+    fn preview_job(&self) -> Option<PreviewJob> {
+        let (p, scene) = (self.placed.as_ref()?, self.scene.as_ref()?);
         let refined = self.refined.as_ref().filter(|r| {
             r.object_id == p.id
                 && r.light == self.edit.light
@@ -74,103 +68,73 @@ impl EditorApp {
                 && r.reshading == self.edit.reshading
         });
         let albedo = self.albedo.as_ref().filter(|a| a.0 == p.id);
-        let key = ShownKey {
-            object_id: p.id,
-            light: self.edit.light,
-            albedo_gen: albedo.map_or(0, |a| a.1),
-            refined_gen: refined.map_or(0, |r| r.generation),
-            shadow: self.edit.shadow,
+        Some(PreviewJob {
+            key: ShownKey {
+                object_id: p.id,
+                light: self.edit.light,
+                albedo_gen: albedo.map_or(0, |a| a.1),
+                refined_gen: refined.map_or(0, |r| r.generation),
+                shadow: self.edit.shadow,
+            },
+            analysis: Arc::clone(&p.analysis),
+            albedo: albedo.map(|a| Arc::clone(&a.2)),
+            refined: refined.map(|r| Arc::clone(&r.shading)),
+            shading_gain: p.shading_gain,
+            shadow: p.shadow.as_ref().ok().map(Arc::clone),
+            display: (scene.display.width(), scene.display.height()),
+            base_composite: Arc::clone(scene.images.get(&Layer::Original)?),
+            base_shading: Arc::clone(scene.images.get(&Layer::Shading)?),
+            old_shadow: self.shadow_rect,
+        })
+    }
+
+    /// The fast path: when the light, the albedo or the refined shading
+    /// changed, the object's region is recomputed at the panes' scale and
+    /// drawn over the layer textures (a few ms), and, unless a drag is in
+    /// progress (`live`), recomputed at display resolution off the UI
+    /// thread and written into the layer textures when it lands. Zoomed in
+    /// (the panes at >= 0.9 of the display resolution) the display pass
+    /// runs here directly.
+    pub(super) fn update_preview(&mut self, ctx: &egui::Context, live: bool) {
+        let Some(job) = self.preview_job() else {
+            return;
         };
-        // Below ~0.9 of the display resolution a pane-scale pass pays.
-        let scale = if live && self.pane_scale < 0.9 {
+        let key = job.key;
+        if let Some((k, rx)) = &self.display_pass {
+            match rx.try_recv() {
+                Ok(out) => {
+                    let current = *k == key;
+                    self.display_pass = None;
+                    if current {
+                        self.show_display_pass(out);
+                        return;
+                    }
+                }
+                Err(std::sync::mpsc::TryRecvError::Empty) => {}
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => self.display_pass = None,
+            }
+        }
+        if self.shown == Some(key) {
+            if !self.shown_full && !live && self.display_pass.is_none() {
+                self.spawn_display_pass(job);
+            }
+            return;
+        }
+        let t0 = Instant::now();
+        let scale = if self.pane_scale < 0.9 {
             self.pane_scale.max(0.05)
         } else {
             1.0
         };
-        let scaled = scale < 1.0;
-        if self.shown == Some(key) && (self.shown_full || scaled) {
-            return;
-        }
-        let t0 = Instant::now();
-        let harmonized = albedo.map_or(&p.analysis.intrinsic.albedo, |a| &a.2.harmonized);
-        // The shadow from the same library code as the export, on a grid
-        // that shrinks with the preview's scale.
-        let grid = ((PREVIEW_SHADOW_GRID as f32 * scale.max(0.5)) as usize).max(64);
-        let shadow = p.shadow.as_ref().ok().and_then(|g| {
-            shadow::cast(
-                &g.caster,
-                &g.ground,
-                &self.edit.light.light(),
-                self.edit.light.colors(),
-                self.edit.shadow,
-                (scene.display.width(), scene.display.height()),
-                grid,
-            )
-        });
-        // What changes: the crop, the shadow now, and the shadow the layer
-        // textures still show (drawn over by the overlay, or rewritten).
-        let mut region = p.analysis.rect;
-        for r in shadow
-            .as_ref()
-            .map(|s| s.extent)
-            .into_iter()
-            .chain(self.shadow_rect)
-        {
-            region = union(region, r);
-        }
-        let (Some(base_c), Some(base_s)) = (
-            scene.images.get(&Layer::Original),
-            scene.images.get(&Layer::Shading),
-        ) else {
-            return;
-        };
-        let base = render::RegionBase {
-            composite: base_c,
-            shading: base_s,
-        };
-        let imgs = if scaled {
-            let inputs = render::PreviewInputs {
-                object: &p.analysis,
-                light: &self.edit.light,
-                harmonized,
-                refined: refined.map(|r| r.shading.as_ref()),
-                shading_gain: p.shading_gain,
-            };
-            render::preview_scaled(region, scale, &inputs, &base, shadow.as_ref(), &self.lut)
-        } else {
-            let px = render::preview(
-                &p.analysis,
-                &self.edit.light,
-                harmonized,
-                refined.map(|r| r.shading.as_ref()),
-                p.shading_gain,
-                &self.lut,
-            );
-            render::preview_region(
-                region,
-                &px,
-                &p.analysis.mask,
-                &base,
-                shadow.as_ref(),
-                &self.lut,
-            )
-        };
-        let opts = texture_options();
-        let has_refined = refined.is_some();
-        let mut layers = vec![
-            (Layer::Composite, imgs.composite),
-            (Layer::Lambertian, imgs.lambertian),
-            (Layer::Shadow, imgs.shadow),
-        ];
-        if has_refined {
-            layers.push((Layer::Refined, imgs.shading.clone()));
-        }
-        layers.push((Layer::Shading, imgs.shading));
-        if scaled {
+        let out = job.run(scale, &self.lut);
+        let has_refined = out.has_refined;
+        if scale < 1.0 {
+            let opts = texture_options();
             if !has_refined {
                 self.overlays.remove(&Layer::Refined);
             }
-            for (layer, img) in layers {
+            let region = out.images.region;
+            for (layer, img) in out.layers() {
                 match self.overlays.get_mut(&layer) {
                     Some(t) => t.set(img, opts),
                     None => {
@@ -181,28 +145,167 @@ impl EditorApp {
                 }
             }
             self.overlay_region = Some(region);
-            // Redrawn at display resolution once the drag ends.
-            ctx.request_repaint();
-        } else {
-            let at = [region.x, region.y];
-            for (layer, img) in layers {
-                if let Some(t) = self.textures.get_mut(&layer) {
-                    t.set_partial(at, img, opts);
-                }
+            self.shown_full = false;
+            // Any display pass in flight is for an older edit.
+            self.display_pass = None;
+            if !live {
+                self.spawn_display_pass(job);
             }
-            self.shadow_rect = shadow.map(|s| s.extent);
-            self.mark_dirty(region);
-            self.clear_overlays();
+            self.stats.preview_scale = scale;
+        } else {
+            self.display_pass = None;
+            self.show_display_pass(out);
         }
         self.shown = Some(key);
-        self.shown_full = !scaled;
-        self.stats.preview_scale = scale;
         self.stats.preview_times.push(t0.elapsed());
         if self.stats.preview_times.len() > 10_000 {
             self.stats.preview_times.drain(..5_000);
         }
         if has_refined {
             self.stats.refined_shown = Some((key.refined_gen, Instant::now()));
+        }
+    }
+
+    /// Runs `job` at display resolution on the thread pool; the result is
+    /// shown by [`Self::update_preview`] if the edit is still the same.
+    fn spawn_display_pass(&mut self, job: PreviewJob) {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let lut = self.lut.clone();
+        let repaint = self.ctx_clone();
+        self.display_pass = Some((job.key, rx));
+        rayon::spawn(move || {
+            let _ = tx.send(job.run(1.0, &lut));
+            repaint.request();
+        });
+    }
+
+    /// Writes a display-resolution preview into the layer textures.
+    fn show_display_pass(&mut self, out: PreviewOut) {
+        let opts = texture_options();
+        let region = out.images.region;
+        let at = [region.x, region.y];
+        let shadow = out.shadow;
+        for (layer, img) in out.layers() {
+            if let Some(t) = self.textures.get_mut(&layer) {
+                t.set_partial(at, img, opts);
+            }
+        }
+        self.shadow_rect = shadow;
+        self.mark_dirty(region);
+        self.clear_overlays();
+        self.shown_full = true;
+        self.stats.preview_scale = 1.0;
+    }
+}
+
+/// Everything one live-preview update reads, owned, so the
+/// display-resolution pass can run off the UI thread.
+pub(super) struct PreviewJob {
+    key: ShownKey,
+    analysis: Arc<crate::pipeline::ObjectAnalysis>,
+    albedo: Option<Arc<AlbedoResult>>,
+    refined: Option<Arc<Plane>>,
+    shading_gain: f32,
+    shadow: Option<Arc<crate::pipeline::ShadowGeometry>>,
+    display: (usize, usize),
+    base_composite: Arc<egui::ColorImage>,
+    base_shading: Arc<egui::ColorImage>,
+    /// The shadow's region in the layer textures now (drawn over or rewritten).
+    old_shadow: Option<Rect>,
+}
+
+/// One live-preview update's images and the shadow region they hold.
+pub(super) struct PreviewOut {
+    images: render::RegionImages,
+    shadow: Option<Rect>,
+    has_refined: bool,
+}
+
+impl PreviewOut {
+    /// The layers the light changes, with their images.
+    fn layers(self) -> Vec<(Layer, egui::ColorImage)> {
+        let i = self.images;
+        let mut v = vec![
+            (Layer::Composite, i.composite),
+            (Layer::Lambertian, i.lambertian),
+            (Layer::Shadow, i.shadow),
+        ];
+        if self.has_refined {
+            v.push((Layer::Refined, i.shading.clone()));
+        }
+        v.push((Layer::Shading, i.shading));
+        v
+    }
+}
+
+impl PreviewJob {
+    /// The preview at `scale` output pixels per display pixel (1: display
+    /// resolution), over the crop, the shadow now and the shadow shown.
+    fn run(&self, scale: f32, lut: &SrgbLut) -> PreviewOut {
+        let light = self.key.light;
+        let harmonized = self
+            .albedo
+            .as_ref()
+            .map_or(&self.analysis.intrinsic.albedo, |a| &a.harmonized);
+        let refined = self.refined.as_deref();
+        // The shadow from the same library code as the export, on a grid
+        // that shrinks with the preview's scale.
+        let grid = ((PREVIEW_SHADOW_GRID as f32 * scale.max(0.5)) as usize).max(64);
+        let shadow = self.shadow.as_ref().and_then(|g| {
+            shadow::cast(
+                &g.caster,
+                &g.ground,
+                &light.light(),
+                light.colors(),
+                self.key.shadow,
+                self.display,
+                grid,
+            )
+        });
+        let mut region = self.analysis.rect;
+        for r in shadow
+            .as_ref()
+            .map(|s| s.extent)
+            .into_iter()
+            .chain(self.old_shadow)
+        {
+            region = union(region, r);
+        }
+        let base = render::RegionBase {
+            composite: &self.base_composite,
+            shading: &self.base_shading,
+        };
+        let images = if scale < 1.0 {
+            let inputs = render::PreviewInputs {
+                object: &self.analysis,
+                light: &light,
+                harmonized,
+                refined,
+                shading_gain: self.shading_gain,
+            };
+            render::preview_scaled(region, scale, &inputs, &base, shadow.as_ref(), lut)
+        } else {
+            let px = render::preview(
+                &self.analysis,
+                &light,
+                harmonized,
+                refined,
+                self.shading_gain,
+                lut,
+            );
+            render::preview_region(
+                region,
+                &px,
+                &self.analysis.mask,
+                &base,
+                shadow.as_ref(),
+                lut,
+            )
+        };
+        PreviewOut {
+            images,
+            shadow: shadow.map(|s| s.extent),
+            has_refined: refined.is_some(),
         }
     }
 }
