@@ -2,10 +2,12 @@
 """Held-out evaluation of the learned layers against the classical estimators, through the app.
 
 Every figure comes from `relight harmonize --layers` (the pipeline a user
-runs), with `--model normals=classical --model intrinsic=classical`
-("classical"), with `--model intrinsic=classical` ("previous": the previous
-default, learned normals on the classical decomposition) and with the
-built-in learned networks ("learned", today's default);
+runs), with `--model normals=classical --model intrinsic=classical
+--model depth=classical` ("classical"), with `--model depth=classical`
+("previous": the previous default, learned normals and intrinsic layers with
+the depth integrated from the normals; before the depth net, "previous" was
+`--model intrinsic=classical`, as the intrinsic model card reports) and with
+the built-in learned networks ("learned", today's default);
 nothing here was used for training or for any choice made on the "test"
 split.
 
@@ -31,6 +33,12 @@ Per scene and estimator:
                    colour cast the source light leaves in the albedo (layers set);
   shading si-MSE   the scene's RGB shading (bg_shading_rgb.exr) against image / true albedo,
                    one scale, unclipped pixels (layers set);
+  depth error      the object crop's depth (depth.png) against the true disparity 1 / distance,
+                   after the least-squares scale and shift over the selected pixels, as the
+                   RMSE over the truth's standard deviation there (0 perfect, 1 no better than
+                   a constant; a negative scale, i.e. near and far swapped, counts as 1 + ...):
+                   inside the object ("depth_obj") and over the whole crop ("depth_crop")
+                   (layers set);
   composite PSNR   the "x" composite (the object's pixels from comp_b, lit by B, on comp_a)
                    harmonized (shadow off), PSNR inside the object against comp_a, with the
                    estimated light ("est") and with the true light A typed in ("true": in the
@@ -103,9 +111,9 @@ def harmonize(bin_, bg, comp, mask, out, layers, normals, light=None, reshade=Tr
     if not reshade:
         cmd += ["--reshade", "none"]
     if normals == "classical":
-        cmd += ["--model", "normals=classical", "--model", "intrinsic=classical"]
+        cmd += ["--model", "normals=classical", "--model", "intrinsic=classical", "--model", "depth=classical"]
     elif normals == "previous":
-        cmd += ["--model", "intrinsic=classical"]
+        cmd += ["--model", "depth=classical"]
     else:
         # Extra flags for the learned run only (choices made on "select").
         cmd += os.environ.get("RELIGHT_EVAL_EXTRA", "").split()
@@ -177,6 +185,36 @@ def intrinsic_errors(layers, A, lin, valid, mask):
     bs = read_exr(os.path.join(layers, "bg_shading_rgb.exr"))[..., :3]
     out["shading_scene"] = si_mse(bs, lb / np.maximum(tb, 1e-3), selb)
     return out
+
+
+def load_gray16(path):
+    return np.asarray(Image.open(path), dtype=np.float64) / 65535.0
+
+
+def depth_error(est, truth, sel):
+    """Relative RMSE of `est` against `truth` after the LS scale and shift (module docs)."""
+    e, t = est[sel], truth[sel]
+    if e.size < 30 or t.std() < 1e-9:
+        return float("nan")
+    A = np.stack([e, np.ones_like(e)], 1)
+    (k, c), *_ = np.linalg.lstsq(A, t, rcond=None)
+    if k <= 0:  # near and far swapped: worse than a constant
+        return float(1.0 + np.sqrt(((k * e + c - t) ** 2).mean()) / t.std())
+    return float(np.sqrt(((k * e + c - t) ** 2).mean()) / t.std())
+
+
+def depth_errors(layers, D, valid, mask):
+    """(object, crop) depth errors of one run's layers (layers set)."""
+    info = json.load(open(os.path.join(layers, "layers.json")))
+    c = info["crop"]
+    sl = (slice(c["y"], c["y"] + c["height"]), slice(c["x"], c["x"] + c["width"]))
+    est = load_gray16(os.path.join(layers, "depth.png"))
+    h, w = est.shape[:2]
+    disp = np.where(valid, 1.0 / np.maximum(D, 1e-3), 0.0)
+    td = resize_plane(disp[sl], w, h)
+    tv = resize_plane(valid[sl].astype(np.float32), w, h) > 0.999
+    tm = resize_plane(mask[sl], w, h) > 0.99
+    return depth_error(est, td, tv & tm), depth_error(est, td, tv)
 
 
 def psnr(a, b, sel):
@@ -268,6 +306,8 @@ def eval_layers_scene(bin_, d, tmp, strips):
         row[f"obj_{est}"], row[f"scene_{est}"] = e_obj, e_scene
         for k, v in intrinsic_errors(lay, A, lin_app, valid, mask).items():
             row[f"{k}_{est}"] = v
+        row[f"depth_obj_{est}"], row[f"depth_crop_{est}"] = depth_errors(lay, z["D"].astype(np.float64), valid,
+                                                                          mask)
         pics.append((obj + 1) / 2)
     if strips:
         info = json.load(open(os.path.join(tmp, "lay_learned", "layers.json")))
@@ -278,6 +318,17 @@ def eval_layers_scene(bin_, d, tmp, strips):
         tn = (resize_normals(N[c["y"]:c["y"] + c["height"], c["x"]:c["x"] + c["width"]], w, h) + 1) / 2
         Image.fromarray((np.clip(np.concatenate([crop] + pics + [tn], 1), 0, 1) * 255 + 0.5).astype(np.uint8)).save(
             os.path.join(strips, f"l{meta['id']:05d}.png"))
+        # Depth: crop, each estimator's depth.png, the true disparity (each stretched to [0,1]).
+        disp = np.where(valid, 1.0 / np.maximum(z["D"].astype(np.float64), 1e-3), 0.0)
+        td = resize_plane(disp[c["y"]:c["y"] + c["height"], c["x"]:c["x"] + c["width"]], w, h)
+        tv = resize_plane(valid[c["y"]:c["y"] + c["height"], c["x"]:c["x"] + c["width"]].astype(np.float32), w, h)
+        lo, hi = td[tv > 0.999].min(initial=0), td[tv > 0.999].max(initial=1)
+        td = np.clip((td - lo) / max(hi - lo, 1e-9), 0, 1)
+        deps = [load_gray16(os.path.join(tmp, f"lay_{e}", "depth.png")) for e in ESTIMATORS]
+        row_d = [crop] + [np.repeat(np.asarray(Image.fromarray(d.astype(np.float32), mode="F").resize((w, h)))
+                                    [..., None], 3, -1) for d in deps] + [np.repeat(td[..., None], 3, -1)]
+        Image.fromarray((np.clip(np.concatenate(row_d, 1), 0, 1) * 255 + 0.5).astype(np.uint8)).save(
+            os.path.join(strips, f"d{meta['id']:05d}.png"))
     return row
 
 
@@ -305,6 +356,8 @@ def summarize(rows):
             for est in ESTIMATORS:
                 for k in ("albedo_obj", "albedo_scene", "shading_scene"):
                     s[f"{k}_mean_{est}"] = mean(f"{k}_{est}", rl)
+                for k in ("depth_obj", "depth_crop"):
+                    s[f"{k}_median_{est}"] = med(f"{k}_{est}", rl)
                 s[f"albedo_colour_median_{est}"] = med(f"albedo_colour_{est}", rl)
         rr = [r for r in rs if r["set"] == "render"]
         if rr:
@@ -359,7 +412,9 @@ def main():
         if set_ == "layers":
             extra = (f"  albedo colour {r['albedo_colour_previous']:5.1f} -> {r['albedo_colour_learned']:5.1f}"
                      f"  albedo si-MSE obj {r['albedo_obj_previous']:.4f} -> {r['albedo_obj_learned']:.4f}"
-                     f"  scene shading {r['shading_scene_previous']:.4f} -> {r['shading_scene_learned']:.4f}")
+                     f"  scene shading {r['shading_scene_previous']:.4f} -> {r['shading_scene_learned']:.4f}"
+                     f"  depth obj {r['depth_obj_previous']:.3f} -> {r['depth_obj_learned']:.3f}"
+                     f" crop {r['depth_crop_previous']:.3f} -> {r['depth_crop_learned']:.3f}")
         if set_ == "render":
             extra = (f" light {r['light_previous']:5.1f} -> {r['light_learned']:5.1f}"
                      f"  psnr est {r['psnr_est_previous']:5.2f} -> {r['psnr_est_learned']:5.2f}"

@@ -2,12 +2,13 @@
 """Exports the learned-layers networks to ONNX (opset 17, H/W declared "32*h"/"32*w").
 
 `--net normals` (default): the normals net, assets/models/normals.onnx;
-`--net intrinsic`: the intrinsic net (albedo + RGB shading), assets/models/intrinsic.onnx.
+`--net intrinsic`: the intrinsic net (albedo + RGB shading), assets/models/intrinsic.onnx;
+`--net depth`: the depth net (relative disparity), assets/models/depth.onnx.
 Verifies the file with ONNX Runtime against PyTorch on two sizes, and times
 a 320x256 forward on 2 threads (the editor's scene analysis runs the nets at
 256-320 px on the long side).
 
-Usage: layers_export.py [--net normals|intrinsic] [--ckpt CKPT] [--out F.onnx] [--json F]
+Usage: layers_export.py [--net normals|intrinsic|depth] [--ckpt CKPT] [--out F.onnx] [--json F]
        layers_export.py --random --out /tmp/n.onnx    (untrained net, for wiring tests)
 """
 
@@ -23,7 +24,7 @@ import torch
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from layers_model import IntrinsicNet, NormalsNet  # noqa: E402
+from layers_model import DepthNet, IntrinsicNet, NormalsNet  # noqa: E402
 from export import export_onnx, forward_ms, ort_session  # noqa: E402
 from model import param_count  # noqa: E402
 
@@ -39,6 +40,13 @@ NETS = {
         "doc": ("relight intrinsic net (training/layers_model.py): input [1,3,H,W] = sRGB r, g, b in [0,1]; "
                 "output [1,4,H,W] = inverse shading luminance 1/(1+L), then the shading's colour (linear RGB, "
                 "unit luminance): RGB shading = L * colour, albedo = image / RGB shading; H, W multiples of 32. "
+                "MIT OR Apache-2.0."),
+    },
+    "depth": {
+        "cls": DepthNet, "output": "disparity", "ckpt": "checkpoints_depth", "file": "depth.onnx",
+        "doc": ("relight depth net (training/layers_model.py): input [1,4,H,W] = sRGB r, g, b in [0,1] + mask "
+                "(object's soft mask, or 0 for a whole scene); output [1,1,H,W] relative disparity, larger = "
+                "closer, up to an unknown positive scale and shift (normalise per image); H, W multiples of 32. "
                 "MIT OR Apache-2.0."),
     },
 }

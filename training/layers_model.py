@@ -93,3 +93,22 @@ class IntrinsicNet(NormalsNet):
         e = torch.exp(h[:, 1:4].clamp(-4.0, 4.0))
         lum = e[:, :1] * LUM[0] + e[:, 1:2] * LUM[1] + e[:, 2:3] * LUM[2]
         return torch.cat([inv, e / lum], 1)
+
+
+class DepthNet(NormalsNet):
+    """The learned relative depth, with the normals net's body and inputs.
+
+    Input [N,4,H,W] as the normals net (sRGB, and the object's mask or
+    zeros for a whole scene). Output [N,1,H,W]: disparity (larger = closer)
+    up to an unknown positive scale and shift; the app normalises it to
+    [0,1] per image (DESIGN §1). Trained with a scale- and shift-invariant
+    loss, so only the shape of the disparity is learned, not its units.
+    """
+
+    def __init__(self, **kw):
+        super().__init__(in_channels=4, out_channels=1, **kw)
+        # Not zero: the loss divides by the prediction's spread.
+        nn.init.normal_(self.head[-1].weight, std=1e-2)
+
+    def forward(self, x):
+        return self.features(x)

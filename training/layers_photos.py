@@ -3,15 +3,16 @@
 
 No ground truth: these are strips to look at, and the fitted light of each.
 Three rows per photo, through the app itself: "classical" (`--model
-normals=classical --model intrinsic=classical`), "previous" (the previous
-default: learned normals, classical intrinsic) and "learned" (today's
-default: learned normals and the learned intrinsic net with RGB shading):
+normals=classical --model intrinsic=classical --model depth=classical`),
+"previous" (the previous default: learned normals and intrinsic net, depth
+integrated from the normals, `--model depth=classical`) and "learned"
+(today's default, with the learned depth net):
 
   composites/<name>   `relight harmonize --layers`: the result, the object's
-                      albedo, normals and refined shading, the background's normals;
+                      albedo, normals, depth and refined shading, the background's normals;
   backgrounds/<name>  the background's albedo, normals, shading and fitted light
                       (a small object pasted in, `relight compose --layers`);
-  foregrounds/<name>  the result, the object's albedo, normals and refined
+  foregrounds/<name>  the result, the object's albedo, normals, depth and refined
                       shading, pasted onto the classroom photo.
 
 Strips go to training/data/photos/ (not committed: the photos are not the
@@ -71,8 +72,9 @@ def result_crop(out, layers):
 
 
 def model_flag(est):
-    return {"classical": ["--model", "normals=classical", "--model", "intrinsic=classical"],
-            "previous": ["--model", "intrinsic=classical"], "learned": []}[est]
+    return {"classical": ["--model", "normals=classical", "--model", "intrinsic=classical", "--model",
+                          "depth=classical"],
+            "previous": ["--model", "depth=classical"], "learned": []}[est]
 
 
 def light_of(layers):
@@ -103,7 +105,7 @@ def main():
                  "--mask", os.path.join(d, "mask.png"), "--out", out, "--layers", lay] + model_flag(est))
             result_crop(out, lay)
             rows.append(strip([tile(os.path.join(lay, "result_crop.png"), h), tile(os.path.join(lay, "albedo.png"), h),
-                               tile(os.path.join(lay, "normals.png"), h),
+                               tile(os.path.join(lay, "normals.png"), h), tile(os.path.join(lay, "depth.png"), h),
                                tile(os.path.join(lay, "refined_shading.png"), h),
                                tile(os.path.join(lay, "bg_normals.png"), h)], h))
             summary[f"composite {name} {est}"] = light_of(lay)
@@ -137,7 +139,7 @@ def main():
                  "--mask", os.path.join(fg, "mask.png"), "--out", out, "--layers", lay] + model_flag(est))
             result_crop(out, lay)
             rows.append(strip([tile(os.path.join(lay, "result_crop.png"), h), tile(os.path.join(lay, "albedo.png"), h),
-                               tile(os.path.join(lay, "normals.png"), h),
+                               tile(os.path.join(lay, "normals.png"), h), tile(os.path.join(lay, "depth.png"), h),
                                tile(os.path.join(lay, "refined_shading.png"), h)], h))
         Image.fromarray(np.concatenate(rows, 0)).save(os.path.join(a.out, f"foreground_{name}.png"))
     for k, v in summary.items():

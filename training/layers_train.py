@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Trains the normals network (layers_model.py) on training/data/layers.
+"""Trains the normals network or the depth network (layers_model.py) on training/data/layers.
 
 Each step is one batch of whole scenes (mask plane 0, loss on every pixel
 that sees geometry) or one batch of object crops (the mask's bounding box
@@ -11,8 +11,17 @@ curve, sRGB, sensor noise, blur, vignetting, JPEG at q 60-95. Half the
 samples are mirrored left-right (normal x negated), so left and right
 lights and surfaces are equally common.
 
-Loss: 1 - cos(angle) plus 0.25 * |1 - |n|| (keeps the raw output near unit
-length, so the ONNX model is usable before normalisation too).
+Loss (normals): 1 - cos(angle) plus 0.25 * |1 - |n|| (keeps the raw output
+near unit length, so the ONNX model is usable before normalisation too).
+
+Loss (`--net depth`): scale- and shift-invariant, on the disparity 1 / ray
+distance (larger = closer, DESIGN §1): prediction and truth are each
+normalised by their weighted mean and mean absolute deviation, then the L1
+of the difference plus 0.5 x the L1 of its x/y gradients at four scales
+(MiDaS's trimmed-free variant; ../shared/LEARNED-LAYERS.md). The sign is
+kept (the normalisation's scale is positive), so nearer stays larger. With
+`--init-onnx` (default: the shipped assets/models/normals.onnx) the body
+starts from the normals network's weights: the geometry it already knows.
 
 Optimiser: AdamW (weight decay 1e-4), gradient-norm clip 1, learning rate
 cosine from --lr to 5% of it over this call's --minutes. Checkpoints to
@@ -20,7 +29,7 @@ training/checkpoints_layers/ (last.pt every 3 minutes and at the end,
 resumed on the next call). No held-out scene is read here: the final
 checkpoint is the model (layers_eval.py measures it afterwards).
 
-Usage: layers_train.py [--minutes 50] [--data training/data/layers]
+Usage: layers_train.py [--net normals|depth] [--minutes 50] [--data training/data/layers]
 """
 
 from __future__ import annotations
@@ -40,7 +49,7 @@ from PIL import Image
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from layers_model import NormalsNet  # noqa: E402
+from layers_model import DepthNet, NormalsNet  # noqa: E402
 
 LUM = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
 
@@ -54,7 +63,7 @@ def load_scenes(root, limit=None):
         kind = json.load(open(os.path.join(d, "meta.json")))["kind"]
         scenes.append({
             "img": [z["img_a"], z["img_b"]], "N": z["N"], "A": z["A"], "valid": z["valid"], "mask": z["mask"],
-            "kind": kind,
+            "D": z["D"], "kind": kind,
         })
     return scenes
 
@@ -131,34 +140,39 @@ def crop_box(rng, mask, obj):
     return slice(b0, b0 + ch), slice(a0, a0 + cw)
 
 
-def sample(rng, sc, obj, size):
-    """One training sample: (input [4,h,w], target normals [3,h,w], weight [1,h,w])."""
+def sample(rng, sc, obj, size, net="normals"):
+    """One training sample: (input [4,h,w], target [3,h,w] normals or [1,h,w] disparity, weight [1,h,w])."""
     lin = sc["img"][int(rng.integers(2))].astype(np.float32)
-    N = sc["N"].astype(np.float32)
     valid = sc["valid"].astype(np.float32)
     mask = sc["mask"].astype(np.float32) / 255
     sl = crop_box(rng, mask, obj)
     if sl is None:
         return None
     img = camera(rng, lin[sl])
-    n, v, mk = N[sl], valid[sl], mask[sl]
+    v, mk = valid[sl], mask[sl]
     w, h = size
     x = torch.cat([resize(img, w, h), resize(mk[..., None], w, h) if obj else torch.zeros(1, h, w)], 0)
-    t = resize(n, w, h)
-    t = t / (t.norm(dim=0, keepdim=True) + 1e-6)
     wt = (resize(v[..., None], w, h) > 0.999).float()
+    if net == "depth":
+        dist = sc["D"][sl].astype(np.float32)
+        disp = np.where(v > 0, 1.0 / np.maximum(dist, 1e-3), 0.0).astype(np.float32)
+        t = resize(disp[..., None], w, h)
+    else:
+        t = resize(sc["N"][sl].astype(np.float32), w, h)
+        t = t / (t.norm(dim=0, keepdim=True) + 1e-6)
     if obj:
         wt = wt * (1 + 3 * resize(mk[..., None], w, h))
     if rng.random() < 0.5:
         x, t, wt = x.flip(-1), t.flip(-1), wt.flip(-1)
-        t = t * torch.tensor([-1.0, 1.0, 1.0]).view(3, 1, 1)
+        if net != "depth":
+            t = t * torch.tensor([-1.0, 1.0, 1.0]).view(3, 1, 1)
     return x, t, wt
 
 
-def batch(rng, scenes, obj, n, size):
+def batch(rng, scenes, obj, n, size, net="normals"):
     out = []
     while len(out) < n:
-        s = sample(rng, scenes[int(rng.integers(len(scenes)))], obj, size)
+        s = sample(rng, scenes[int(rng.integers(len(scenes)))], obj, size, net)
         if s is not None:
             out.append(s)
     return [torch.stack(c) for c in zip(*out)]
@@ -171,24 +185,70 @@ def loss_fn(pred, target, wt):
     return (l * wt).sum() / wt.sum().clamp(min=1.0)
 
 
+def ssi_normalise(x, wt):
+    """x minus its weighted mean, over its weighted mean absolute deviation (per image)."""
+    wsum = wt.sum((2, 3), keepdim=True).clamp(min=1.0)
+    m = (x * wt).sum((2, 3), keepdim=True) / wsum
+    s = ((x - m).abs() * wt).sum((2, 3), keepdim=True) / wsum
+    return (x - m) / (s + 1e-4)
+
+
+def depth_loss(pred, target, wt):
+    """Scale- and shift-invariant L1 plus multi-scale gradient matching (module docs)."""
+    d = ssi_normalise(pred, wt) - ssi_normalise(target, wt)
+    total = (d.abs() * wt).sum() / wt.sum().clamp(min=1.0)
+    w = wt
+    for k in range(4):
+        if k:
+            d, w = F.avg_pool2d(d, 2), -F.max_pool2d(-w, 2)  # a pixel counts if all four did
+        wx = w[..., :, 1:] * w[..., :, :-1]
+        wy = w[..., 1:, :] * w[..., :-1, :]
+        gx = ((d[..., :, 1:] - d[..., :, :-1]).abs() * wx).sum() / wx.sum().clamp(min=1.0)
+        gy = ((d[..., 1:, :] - d[..., :-1, :]).abs() * wy).sum() / wy.sum().clamp(min=1.0)
+        total = total + 0.5 * (gx + gy) / 4
+    return total
+
+
+def init_from_onnx(net, path):
+    """Copies every weight of an exported net whose name and shape match (the body)."""
+    import onnx
+    from onnx import numpy_helper
+
+    own = net.state_dict()
+    got = 0
+    for init in onnx.load(path).graph.initializer:
+        if init.name in own and tuple(own[init.name].shape) == tuple(init.dims):
+            own[init.name] = torch.from_numpy(numpy_helper.to_array(init).copy())
+            got += 1
+    net.load_state_dict(own)
+    return got
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--net", default="normals", choices=["normals", "depth"])
     ap.add_argument("--data", default=os.path.join(HERE, "data", "layers"))
-    ap.add_argument("--ckpt", default=os.path.join(HERE, "checkpoints_layers"))
+    ap.add_argument("--ckpt", default=None, help="default training/checkpoints_layers (normals), _depth (depth)")
+    ap.add_argument("--init-onnx", default=os.path.join(HERE, "..", "assets", "models", "normals.onnx"),
+                    help="depth only: start the body from this exported normals net ('' for scratch)")
     ap.add_argument("--minutes", type=float, default=50)
     ap.add_argument("--lr", type=float, default=1.5e-3)
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--threads", type=int, default=2)
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
+    a.ckpt = a.ckpt or os.path.join(HERE, "checkpoints_layers" if a.net == "normals" else "checkpoints_depth")
     os.makedirs(a.ckpt, exist_ok=True)
     t_load = time.time()
     scenes = load_scenes(a.data, a.limit)
     print(f"{len(scenes)} scenes loaded in {time.time() - t_load:.0f}s", flush=True)
-    net = NormalsNet()
+    net = NormalsNet() if a.net == "normals" else DepthNet()
+    loss_of = loss_fn if a.net == "normals" else depth_loss
     opt = torch.optim.AdamW(net.parameters(), lr=a.lr, weight_decay=1e-4)
     step, log = 0, []
     last = os.path.join(a.ckpt, "last.pt")
+    if a.net == "depth" and a.init_onnx and not os.path.exists(last):
+        print(f"body from {a.init_onnx}: {init_from_onnx(net, a.init_onnx)} tensors", flush=True)
     if os.path.exists(last):
         st = torch.load(last, map_location="cpu", weights_only=False)
         net.load_state_dict(st["model"])
@@ -200,7 +260,7 @@ def main():
 
     def save():
         torch.save({"model": net.state_dict(), "opt": opt.state_dict(), "step": step, "log": log,
-                    "arch": {}, "scenes": len(scenes)}, last + ".tmp")
+                    "arch": {}, "net": a.net, "scenes": len(scenes)}, last + ".tmp")
         os.replace(last + ".tmp", last)
 
     while time.time() - t0 < a.minutes * 60:
@@ -216,11 +276,11 @@ def main():
         # scales the app feeds (builtin working size 256: objects ~100-170 px).
         if obj:
             side = int(rng.choice([128, 160, 192, 224]))
-            x, t, wt = batch(rng, scenes, obj, max(6, int(12 * (160 / side) ** 2)), (side, side))
+            x, t, wt = batch(rng, scenes, obj, max(6, int(12 * (160 / side) ** 2)), (side, side), a.net)
         else:
             size = [(256, 192), (320, 224), (224, 160)][int(rng.integers(3))]
-            x, t, wt = batch(rng, scenes, obj, max(4, int(8 * 256 * 192 / (size[0] * size[1]))), size)
-        loss = loss_fn(net(x), t, wt)
+            x, t, wt = batch(rng, scenes, obj, max(4, int(8 * 256 * 192 / (size[0] * size[1]))), size, a.net)
+        loss = loss_of(net(x), t, wt)
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)

@@ -12,6 +12,10 @@
 #       render-held-out render-layers-held-out eval-layers photos-layers
 #                              the learned intrinsic net (assets/models/intrinsic.onnx,
 #                              INTRINSIC_MODEL_CARD.md; its body starts from the normals net)
+#   training/run.sh setup render-layers train-depth export-depth \
+#       render-held-out render-layers-held-out eval-layers photos-layers
+#                              the learned depth (assets/models/depth.onnx, DEPTH_MODEL_CARD.md;
+#                              its body starts from the shipped normals net)
 #
 # Environment: SCENES (default 400: scene ids 0..SCENES-1), SPP (64), MINUTES (training
 # minutes for this call, default 50), RELIGHT_BIN (default target/release/relight, then
@@ -57,6 +61,10 @@ render_layers_held_out() {
 train_layers()  { nice -n 19 "$PY" training/layers_train.py --minutes "$MINUTES"; }
 export_layers() { nice -n 19 "$PY" training/layers_export.py --json training/layers_export_results.json; }
 train_intrinsic()  { nice -n 19 "$PY" training/intrinsic_train.py --minutes "$MINUTES"; }
+train_depth()  { nice -n 19 "$PY" training/layers_train.py --net depth --minutes "$MINUTES"; }
+export_depth() {
+  nice -n 19 "$PY" training/layers_export.py --net depth --json training/depth_export_results.json
+}
 export_intrinsic() {
   nice -n 19 "$PY" training/layers_export.py --net intrinsic --json training/intrinsic_export_results.json
 }
@@ -85,6 +93,7 @@ for s in "${steps[@]}"; do
     train-layers) train_layers ;; export-layers) export_layers ;; eval-layers) eval_layers ;;
     photos-layers) photos_layers ;; light-fit-check) light_fit_check ;;
     train-intrinsic) train_intrinsic ;; export-intrinsic) export_intrinsic ;;
+    train-depth) train_depth ;; export-depth) export_depth ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
 done
