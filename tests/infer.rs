@@ -233,6 +233,48 @@ fn the_shipped_normals_model_fits_its_contract_and_reads_the_mask() {
     assert_ne!(scene, object, "the mask channel changed nothing");
 }
 
+/// The shipped depth network: loads on tract, fits the four-channel
+/// contract, gives \[0,1\] depth at the input's size, and reads the mask.
+#[test]
+fn the_shipped_depth_model_fits_its_contract_and_reads_the_mask() {
+    use relight::depth::DepthEstimator;
+    use relight::infer::builtin;
+    tract();
+    let bytes = builtin::DEPTH_ONNX.expect("a depth model ships");
+    let model = Model::from_bytes(bytes, Path::new(builtin::DEPTH_NAME)).unwrap();
+    assert_eq!(
+        relight::infer::slots::input_channels(Slot::Depth, &model),
+        4
+    );
+    let cfg = SlotConfig {
+        size: Some(builtin::DEPTH_SIZE),
+        ..SlotConfig::default()
+    };
+    let runner = Runner::new(Slot::Depth, Arc::new(model), &cfg).unwrap();
+    let d = OnnxDepth::new(runner, &cfg);
+    // A grey disc on a darker ground, 70x50 (not multiples of 32).
+    let (w, h) = (70, 50);
+    let mut img = Rgb::filled(w, h, [0.1, 0.1, 0.12]);
+    let mut mask = Plane::filled(w, h, 0.0);
+    for y in 0..h {
+        for x in 0..w {
+            let (dx, dy) = (x as f32 - 35.0, y as f32 - 25.0);
+            if dx * dx + dy * dy < 18.0 * 18.0 {
+                img.set(x, y, [0.5, 0.45, 0.4]);
+                mask.set(x, y, 1.0);
+            }
+        }
+    }
+    let normals = Normals::filled(w, h, Vec3::Z);
+    let scene = d.depth(&img, &normals, &Plane::filled(w, h, 0.0)).unwrap();
+    let object = d.depth(&img, &normals, &mask).unwrap();
+    for out in [&scene, &object] {
+        assert_eq!((out.width, out.height), (w, h));
+        assert!(out.data.iter().all(|v| (0.0..=1.0).contains(v)));
+    }
+    assert_ne!(scene, object, "the mask channel changed nothing");
+}
+
 #[test]
 fn depth_is_normalised_disparity() {
     let cfg = SlotConfig {
@@ -247,7 +289,7 @@ fn depth_is_normalised_disparity() {
         (0..400).map(|i| [(i % 40) as f32 / 39.0; 3]).collect(),
     )
     .unwrap();
-    let out = d.predict(&img).unwrap();
+    let out = d.predict(&img, None).unwrap();
     for x in 0..40 {
         let e = x as f32 / 39.0;
         assert!(
@@ -433,7 +475,8 @@ fn build_stages_uses_models_and_falls_back_on_bad_ones() {
     for s in &plain.slots {
         let shipped = (s.slot == Slot::Reshade && relight::infer::builtin::RESHADE_BY_DEFAULT)
             || (s.slot == Slot::Normals && relight::infer::builtin::NORMALS_ONNX.is_some())
-            || (s.slot == Slot::Intrinsic && relight::infer::builtin::INTRINSIC_ONNX.is_some());
+            || (s.slot == Slot::Intrinsic && relight::infer::builtin::INTRINSIC_ONNX.is_some())
+            || (s.slot == Slot::Depth && relight::infer::builtin::DEPTH_ONNX.is_some());
         assert_eq!(s.model_source.is_some(), shipped, "{:?}", s.slot);
     }
 }

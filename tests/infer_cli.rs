@@ -222,9 +222,14 @@ fn models_lists_slots_contracts_and_benchmarks() {
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
     assert!(out.contains("backend: tract"), "{out}");
-    for slot in ["depth", "albedo"] {
-        assert!(out.contains(&format!("{slot}: built-in")), "{slot}: {out}");
-    }
+    assert!(out.contains("albedo: built-in"), "{out}");
+    assert!(
+        out.contains(&format!(
+            "depth: model {}",
+            relight::infer::builtin::DEPTH_NAME
+        )),
+        "{out}"
+    );
     assert!(
         out.contains(&format!(
             "normals: model {}",
@@ -653,4 +658,52 @@ fn the_shipped_normals_network_is_the_default_and_classical_is_selectable() {
         assert_eq!(line.contains("depth"), depth_normals, "{flag}: {line}");
         assert!(!line.contains(name), "{flag}: {line}");
     }
+}
+
+#[test]
+fn the_shipped_depth_network_is_the_default_and_classical_is_selectable() {
+    let dir = tempfile::tempdir().unwrap();
+    let name = relight::infer::builtin::DEPTH_NAME;
+    let layers = |tag: &str| dir.path().join(format!("layers_{tag}"));
+    let learned = harmonize_with(
+        dir.path(),
+        &["--backend", "tract", "-v"],
+        &["--layers", s(&layers("learned"))],
+        "learned.png",
+    );
+    let err = stderr(&learned);
+    assert!(learned.status.success(), "{err}");
+    assert!(err.contains(name) && !err.contains("warning"), "{err}");
+    let classical = harmonize_with(
+        dir.path(),
+        &["--backend", "tract", "-v", "--model", "depth=classical"],
+        &["--layers", s(&layers("classical"))],
+        "classical.png",
+    );
+    let err = stderr(&classical);
+    assert!(classical.status.success(), "{err}");
+    assert!(!err.contains(name) && !err.contains("warning"), "{err}");
+    // The object's depth layer differs between the two.
+    let depth = |tag: &str| {
+        image::open(layers(tag).join("depth.png"))
+            .unwrap()
+            .to_luma16()
+    };
+    assert_ne!(
+        depth("learned"),
+        depth("classical"),
+        "the learned depth changed nothing"
+    );
+    // `relight models` names the shipped model in the depth slot, with its mask input.
+    let out = relight(&["--backend", "tract", "models"]);
+    let text = stdout(&out);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let line = text
+        .lines()
+        .skip_while(|l| !l.starts_with("depth: "))
+        .take(3)
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert!(line.contains(&format!("depth: model {name}")), "{text}");
+    assert!(line.contains("input:  input float32 [1, 4, "), "{text}");
 }

@@ -1,5 +1,6 @@
 //! Models compiled into the binary (DESIGN §3: the shipped networks live in
-//! `assets/models/` and work offline): the re-shader and the normals network.
+//! `assets/models/` and work offline): the re-shader and the intrinsic,
+//! normals and depth networks.
 //!
 //! The project's re-shading model is trained in `training/` and exported to
 //! `assets/models/reshade.onnx`; it is embedded here, checked against the
@@ -52,3 +53,18 @@ pub const INTRINSIC_NAME: &str = "built-in assets/models/intrinsic.onnx";
 /// upsampled to the pipeline's working size; the albedo then keeps every
 /// detail of the image (albedo = image / shading).
 pub const INTRINSIC_SIZE: usize = 320;
+
+/// The embedded `assets/models/depth.onnx`: relative depth (RGB + object
+/// mask in, disparity up to scale and shift out), trained in `training/`
+/// (`layers_train.py --net depth`; model card
+/// `assets/models/DEPTH_MODEL_CARD.md`). It is the default of the `depth`
+/// slot; `--model depth=classical` selects the depth integrated from the
+/// normals, which also stays the fallback when the network cannot run.
+pub const DEPTH_ONNX: Option<&[u8]> = Some(include_bytes!("../../assets/models/depth.onnx"));
+
+/// How the embedded depth model is named in messages and `relight models`.
+pub const DEPTH_NAME: &str = "built-in assets/models/depth.onnx";
+
+/// The embedded depth model's working long side: the normals net's scales
+/// (whole scenes at 224-320 px, object crops at 128-224 px).
+pub const DEPTH_SIZE: usize = 256;

@@ -62,9 +62,9 @@ impl Slot {
     #[must_use]
     pub fn input_channels(self) -> &'static [i64] {
         match self {
-            Slot::Intrinsic | Slot::Depth => &[3],
-            // RGB, or RGB + the object's mask (0 for a whole scene: the built-in).
-            Slot::Normals => &[3, 4],
+            Slot::Intrinsic => &[3],
+            // RGB, or RGB + the object's mask (0 for a whole scene: the built-ins).
+            Slot::Normals | Slot::Depth => &[3, 4],
             Slot::Albedo => &[4],
             // The paper's nine, or nine + light_set (crate::reshade::LIGHT_SET_CHANNEL).
             Slot::Reshade => &[9, 10],
@@ -118,7 +118,7 @@ impl Slot {
                 "input 0 float32 [1, 3, H, W] RGB in [0,1], or [1, 4, H, W] RGB + object mask (0 for a scene); output 0 float32 [1, 3, H, W] normals (convention and range as configured)"
             }
             Slot::Depth => {
-                "input 0 float32 [1, 3, H, W] RGB in [0,1]; output 0 float32 [1, 1, H, W] or [1, H, W] relative disparity (larger = closer) or depth"
+                "input 0 float32 [1, 3, H, W] RGB in [0,1], or [1, 4, H, W] RGB + object mask (0 for a scene); output 0 float32 [1, 1, H, W] or [1, H, W] relative disparity (larger = closer) or depth"
             }
             Slot::Albedo => {
                 "input 0 float32 [1, 4, H, W] (albedo r, g, b linear, mask); output 0 float32 [1, 6] (exposure stops, wb r, wb g, wb b, saturation, curve)"

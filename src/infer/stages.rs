@@ -1,6 +1,6 @@
 //! Building the pipeline's [`Stages`] from the configuration: each slot
-//! with a model (a configured file, or the network embedded for `normals`
-//! and `reshade`) gets its adapter wrapped in a [`Fallback`] to the
+//! with a model (a configured file, or the network embedded for
+//! `intrinsic`, `normals`, `depth` and `reshade`) gets its adapter wrapped in a [`Fallback`] to the
 //! classical built-in; a file that cannot be loaded or breaks its contract
 //! leaves the slot's default in place (the embedded network where one
 //! ships, else the classical estimator) and a warning. Used by the CLI and
@@ -71,6 +71,7 @@ pub fn needs_backend(cfg: &Config) -> bool {
         || (builtin::NORMALS_ONNX.is_some() && cfg.choice(Slot::Normals) == ModelChoice::Builtin)
         || (builtin::INTRINSIC_ONNX.is_some()
             && cfg.choice(Slot::Intrinsic) == ModelChoice::Builtin)
+        || (builtin::DEPTH_ONNX.is_some() && cfg.choice(Slot::Depth) == ModelChoice::Builtin)
 }
 
 /// Builds the stages for `cfg` (backend started only when a slot needs it).
@@ -179,9 +180,29 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
             warnings.clone(),
         ));
     }
-    let depth_model = load(Slot::Depth, &mut slots[2])
-        .map(|r| Arc::new(OnnxDepth::new(r, &cfg.slot(Slot::Depth))));
-    if let Some(d) = &depth_model {
+    // Depth: the configured file, else (absent or failed to load, and not
+    // `classical`) the embedded network with its own settings (only `tile`
+    // and `overlap` honoured), else the depth integrated from the normals,
+    // which is also the fallback. Only a configured file feeds
+    // `normals_from_depth` (below): the built-in normals net is better than
+    // normals differentiated from its own depth.
+    let user_depth = cfg.slot(Slot::Depth);
+    let depth_model =
+        load(Slot::Depth, &mut slots[2]).map(|r| Arc::new(OnnxDepth::new(r, &user_depth)));
+    let mut depth_stage = depth_model.clone();
+    if depth_stage.is_none() && cfg.choice(Slot::Depth) != ModelChoice::Passthrough {
+        if let Some(bytes) = builtin::DEPTH_ONNX {
+            let own = SlotConfig {
+                size: Some(builtin::DEPTH_SIZE),
+                tile: user_depth.tile,
+                overlap: user_depth.overlap,
+                ..SlotConfig::default()
+            };
+            depth_stage = embedded(Slot::Depth, bytes, builtin::DEPTH_NAME, &own, &mut slots[2])
+                .map(|r| Arc::new(OnnxDepth::new(r, &own)));
+        }
+    }
+    if let Some(d) = &depth_stage {
         let m: Arc<dyn DepthEstimator> = Arc::clone(d) as Arc<dyn DepthEstimator>;
         stages.depth = Arc::new(Fallback::new(
             m,

@@ -153,6 +153,13 @@ impl EditorApp {
                 format!("normals: {normals}")
             });
             ui.separator();
+            let depth = self.config.stages.depth.name();
+            ui.label(if depth.contains(crate::infer::builtin::DEPTH_NAME) {
+                "depth: learned".to_owned()
+            } else {
+                format!("depth: {depth}")
+            });
+            ui.separator();
             let resh = self.config.stages.reshader.name().to_owned();
             let t = match (self.edit.reshading, self.stats.last_reshade) {
                 (false, _) => "re-shading off".to_owned(),

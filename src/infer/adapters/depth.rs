@@ -1,7 +1,10 @@
 //! The `depth` slot: relative depth from RGB (Depth Anything V2 / MiDaS style).
 //!
 //! Input `[1, 3, H, W]` RGB in \[0,1\] (`input`, `normalize`; Depth Anything
-//! V2 wants `normalize = "imagenet"` and `multiple = 14`). Output
+//! V2 wants `normalize = "imagenet"` and `multiple = 14`), or `[1, 4, H, W]`:
+//! the same plus the object's soft mask (all zeros for a whole scene), as the
+//! built-in network (`assets/models/depth.onnx`, trained in `training/`)
+//! expects. Output
 //! `[1, 1, H, W]` or `[1, H, W]`: relative disparity, larger = closer
 //! (`output = "disparity"`, the default, as MiDaS and Depth Anything V2
 //! output), or depth, larger = farther (`output = "depth"`, inverted as
@@ -45,6 +48,8 @@ pub struct OnnxDepth {
     encoding: InputEncoding,
     normalize: Normalization,
     output: DepthOutput,
+    /// 3 (RGB) or 4 (RGB + mask).
+    channels: usize,
     name: String,
 }
 
@@ -53,7 +58,9 @@ impl OnnxDepth {
     #[must_use]
     pub fn new(runner: Runner, cfg: &SlotConfig) -> Self {
         let name = format!("onnx {}", runner.model.source().display());
+        let channels = crate::infer::slots::input_channels(runner.slot, &runner.model);
         Self {
+            channels,
             runner,
             encoding: cfg.input.unwrap_or_default(),
             normalize: cfg.normalize.unwrap_or_default(),
@@ -63,8 +70,13 @@ impl OnnxDepth {
     }
 
     /// Relative depth of `image` in \[0,1\], larger = closer, at its size.
-    pub fn predict(&self, image: &Rgb) -> Result<Plane> {
-        let t = encode_rgb(image, self.encoding, self.normalize);
+    /// `mask` (same size) is the object's, `None` for a whole scene; only a
+    /// four-channel model sees it.
+    pub fn predict(&self, image: &Rgb, mask: Option<&Plane>) -> Result<Plane> {
+        let mut t = encode_rgb(image, self.encoding, self.normalize);
+        if self.channels == 4 {
+            super::append_mask(&mut t, image, mask)?;
+        }
         let out = self.runner.run_working(&t)?;
         let raw = out.plane(0);
         let disparity = match self.output {
@@ -81,8 +93,9 @@ impl DepthEstimator for OnnxDepth {
         &self.name
     }
 
-    fn depth(&self, image: &Rgb, _normals: &Normals, _mask: &Plane) -> Result<Plane> {
-        self.predict(image)
+    fn depth(&self, image: &Rgb, _normals: &Normals, mask: &Plane) -> Result<Plane> {
+        // An all-zero mask is a whole scene, as the network learned it.
+        self.predict(image, Some(mask))
     }
 }
 
@@ -107,7 +120,7 @@ impl DepthNormals {
     }
 
     fn normals(&self, image: &Rgb) -> Result<Normals> {
-        let d = self.depth.predict(image)?;
+        let d = self.depth.predict(image, None)?;
         let scale = self.relief * image.width.max(image.height) as f32;
         let h: Plane = Image {
             width: d.width,

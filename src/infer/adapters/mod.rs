@@ -165,9 +165,53 @@ pub fn encode_rgb(image: &Rgb, encoding: InputEncoding, norm: Normalization) -> 
     }
 }
 
+/// Appends the object's soft `mask` (clamped to \[0,1\]) to `t` as a fourth
+/// channel, or zeros for a whole scene (`None`): the input of the built-in
+/// normals and depth networks. The mask must be the image's size.
+pub fn append_mask(t: &mut Planar, image: &Rgb, mask: Option<&crate::buffer::Plane>) -> Result<()> {
+    let n = image.width * image.height;
+    match mask {
+        Some(m) if (m.width, m.height) != (image.width, image.height) => {
+            return Err(Error::Invalid(format!(
+                "object mask is {}x{} but its image is {}x{}",
+                m.width, m.height, image.width, image.height
+            )));
+        }
+        Some(m) => t.data.extend(m.data.iter().map(|v| {
+            if v.is_finite() {
+                v.clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        })),
+        None => t.data.resize(4 * n, 0.0),
+    }
+    t.channels = 4;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_mask_becomes_the_fourth_channel() {
+        let img = Rgb::filled(2, 1, [0.5; 3]);
+        let mut t = encode_rgb(&img, InputEncoding::Linear, Normalization::None);
+        let mask = crate::buffer::Plane {
+            width: 2,
+            height: 1,
+            data: vec![f32::NAN, 2.0],
+        };
+        append_mask(&mut t, &img, Some(&mask)).unwrap();
+        assert_eq!((t.channels, t.channel(3)), (4, &[0.0, 1.0][..]));
+        let mut scene = encode_rgb(&img, InputEncoding::Linear, Normalization::None);
+        append_mask(&mut scene, &img, None).unwrap();
+        assert_eq!(scene.channel(3), &[0.0, 0.0]);
+        let wrong = crate::buffer::Plane::filled(3, 1, 1.0);
+        let mut t = encode_rgb(&img, InputEncoding::Linear, Normalization::None);
+        assert!(append_mask(&mut t, &img, Some(&wrong)).is_err());
+    }
 
     #[test]
     fn rgb_encodings() {

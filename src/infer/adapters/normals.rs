@@ -77,18 +77,7 @@ impl OnnxNormals {
     pub fn predict(&self, image: &Rgb, mask: Option<&Plane>) -> Result<Normals> {
         let mut t = encode_rgb(image, self.encoding, self.normalize);
         if self.channels == 4 {
-            let n = image.width * image.height;
-            match mask {
-                Some(m) if (m.width, m.height) != (image.width, image.height) => {
-                    return Err(crate::error::Error::Invalid(format!(
-                        "object mask is {}x{} but its image is {}x{}",
-                        m.width, m.height, image.width, image.height
-                    )));
-                }
-                Some(m) => t.data.extend(m.data.iter().map(|v| v.clamp(0.0, 1.0))),
-                None => t.data.resize(4 * n, 0.0),
-            }
-            t.channels = 4;
+            super::append_mask(&mut t, image, mask)?;
         }
         let out = self.runner.run_working(&t)?;
         let n = out.width * out.height;
