@@ -135,7 +135,11 @@ impl EditorApp {
 
     pub(super) fn status_ui(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
-            ui.label(format!("backend: {}", self.config.backend_label));
+            // The library's path makes the label longer than the bar: it goes to the hover text.
+            let label = &self.config.backend_label;
+            let short = label.split(" from ").next().unwrap_or(label);
+            ui.label(format!("backend: {short}"))
+                .on_hover_text(label.as_str());
             ui.separator();
             let intrinsic = self.config.stages.intrinsic.name();
             ui.label(
