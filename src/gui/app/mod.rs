@@ -952,7 +952,7 @@ impl EditorApp {
         self.light_from_estimate = !intent.from_project;
     }
 
-    fn set_placed(&mut self, placed: Placed) {
+    fn set_placed(&mut self, mut placed: Placed) {
         // Only the regions that change are written: the last object's (and
         // its shadow's) back to the scene's pixels, then the new object's
         // crop (a whole-texture upload of every layer cost a frame >50 ms).
@@ -962,9 +962,10 @@ impl EditorApp {
         let rect = placed.analysis.rect;
         let at = [rect.x, rect.y];
         let opts = texture_options();
-        for (layer, img) in &placed.images {
-            if let Some(t) = self.textures.get_mut(layer) {
-                t.set_partial(at, img.clone(), opts);
+        // Moved into the textures, not copied (they are not needed after).
+        for (layer, img) in placed.images.drain() {
+            if let Some(t) = self.textures.get_mut(&layer) {
+                t.set_partial(at, img, opts);
             }
         }
         self.mark_dirty(rect);
@@ -974,10 +975,7 @@ impl EditorApp {
             self.estimated_light = Some(self.edit.light);
             self.history.rebase(self.edit);
         }
-        self.placed = Some(Placed {
-            images: HashMap::new(),
-            ..placed
-        });
+        self.placed = Some(placed);
         self.shown = None;
         self.clear_overlays();
         // The old shadow's region was restored with the rest.
