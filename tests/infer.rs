@@ -192,6 +192,23 @@ fn normals_in_opencv_axes_are_converted() {
     assert_eq!(obj, out);
 }
 
+/// A grey disc on a darker ground, 70x50 (not multiples of 32), and its mask.
+fn grey_disc() -> (Rgb, Plane) {
+    let (w, h) = (70, 50);
+    let mut img = Rgb::filled(w, h, [0.1, 0.1, 0.12]);
+    let mut mask = Plane::filled(w, h, 0.0);
+    for y in 0..h {
+        for x in 0..w {
+            let (dx, dy) = (x as f32 - 35.0, y as f32 - 25.0);
+            if dx * dx + dy * dy < 18.0 * 18.0 {
+                img.set(x, y, [0.5, 0.45, 0.4]);
+                mask.set(x, y, 1.0);
+            }
+        }
+    }
+    (img, mask)
+}
+
 /// The shipped normals network: loads on tract, fits the four-channel
 /// contract, gives unit normals at the input's size, and reads the mask.
 #[test]
@@ -210,19 +227,8 @@ fn the_shipped_normals_model_fits_its_contract_and_reads_the_mask() {
     };
     let runner = Runner::new(Slot::Normals, Arc::new(model), &cfg).unwrap();
     let n = OnnxNormals::new(runner, &cfg);
-    // A grey disc on a darker ground, 70x50 (not multiples of 32).
-    let (w, h) = (70, 50);
-    let mut img = Rgb::filled(w, h, [0.1, 0.1, 0.12]);
-    let mut mask = Plane::filled(w, h, 0.0);
-    for y in 0..h {
-        for x in 0..w {
-            let (dx, dy) = (x as f32 - 35.0, y as f32 - 25.0);
-            if dx * dx + dy * dy < 18.0 * 18.0 {
-                img.set(x, y, [0.5, 0.45, 0.4]);
-                mask.set(x, y, 1.0);
-            }
-        }
-    }
+    let (img, mask) = grey_disc();
+    let (w, h) = (img.width, img.height);
     let shading = Plane::filled(w, h, 1.0);
     let scene = n.scene_normals(&img, &shading).unwrap();
     let object = n.object_normals(&img, &shading, &mask).unwrap();
@@ -252,19 +258,8 @@ fn the_shipped_depth_model_fits_its_contract_and_reads_the_mask() {
     };
     let runner = Runner::new(Slot::Depth, Arc::new(model), &cfg).unwrap();
     let d = OnnxDepth::new(runner, &cfg);
-    // A grey disc on a darker ground, 70x50 (not multiples of 32).
-    let (w, h) = (70, 50);
-    let mut img = Rgb::filled(w, h, [0.1, 0.1, 0.12]);
-    let mut mask = Plane::filled(w, h, 0.0);
-    for y in 0..h {
-        for x in 0..w {
-            let (dx, dy) = (x as f32 - 35.0, y as f32 - 25.0);
-            if dx * dx + dy * dy < 18.0 * 18.0 {
-                img.set(x, y, [0.5, 0.45, 0.4]);
-                mask.set(x, y, 1.0);
-            }
-        }
-    }
+    let (img, mask) = grey_disc();
+    let (w, h) = (img.width, img.height);
     let normals = Normals::filled(w, h, Vec3::Z);
     let scene = d.depth(&img, &normals, &Plane::filled(w, h, 0.0)).unwrap();
     let object = d.depth(&img, &normals, &mask).unwrap();

@@ -190,6 +190,34 @@ pub struct RegionBase<'a> {
     pub shading: &'a ColorImage,
 }
 
+/// The four [`RegionImages`] of `size` pixels over `region`, filled row by
+/// row in parallel by `row(index, [composite, shading, lambertian,
+/// shadow])`; the first three start black, the shadow white (no shadow).
+fn fill_region(
+    region: Rect,
+    size: [usize; 2],
+    row: impl Fn(usize, [&mut [Color32]; 4]) + Sync,
+) -> RegionImages {
+    let (w, n) = (size[0].max(1), size[0] * size[1]);
+    let mut comp = vec![Color32::BLACK; n];
+    let mut shading = vec![Color32::BLACK; n];
+    let mut lamb = vec![Color32::BLACK; n];
+    let mut shad = vec![Color32::WHITE; n];
+    comp.par_chunks_mut(w)
+        .zip(shading.par_chunks_mut(w))
+        .zip(lamb.par_chunks_mut(w))
+        .zip(shad.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(y, (((c, s), l), h))| row(y, [c, s, l, h]));
+    RegionImages {
+        region,
+        composite: ColorImage::new(size, comp),
+        shading: ColorImage::new(size, shading),
+        lambertian: ColorImage::new(size, lamb),
+        shadow: ColorImage::new(size, shad),
+    }
+}
+
 /// Builds the [`RegionImages`]: inside the crop the preview's pixels (its
 /// shading only under the object, the background's layer around it),
 /// elsewhere the background's, and the `shadow` darkening the background's
@@ -207,12 +235,6 @@ pub fn preview_region(
     let decode = crate::color::Transfer::Srgb.lut_u8();
     let crop = px.rect;
     let bw = base.composite.width();
-    let n = region.width * region.height;
-    let mut comp = vec![Color32::BLACK; n];
-    let mut shading = vec![Color32::BLACK; n];
-    let mut lamb = vec![Color32::BLACK; n];
-    let mut shad = vec![Color32::WHITE; n];
-    let w = region.width.max(1);
     let span = |r: Rect, y: usize| -> Option<(usize, usize)> {
         if y < r.y || y >= r.y + r.height {
             return None;
@@ -222,12 +244,10 @@ pub fn preview_region(
         (x1 > x0).then_some((x0, x1))
     };
     let rgb = |p: [u8; 4]| Color32::from_rgb(p[0], p[1], p[2]);
-    comp.par_chunks_mut(w)
-        .zip(shading.par_chunks_mut(w))
-        .zip(lamb.par_chunks_mut(w))
-        .zip(shad.par_chunks_mut(w))
-        .enumerate()
-        .for_each(|(ry, (((crow, srow), lrow), hrow))| {
+    fill_region(
+        region,
+        [region.width, region.height],
+        |ry, [crow, srow, lrow, hrow]| {
             let y = region.y + ry;
             // The background as it is ...
             let row = y * bw + region.x..y * bw + region.x + region.width;
@@ -263,15 +283,8 @@ pub fn preview_region(
                 let px = [&mut crow[r], &mut srow[r], &mut lrow[r], &mut hrow[r]];
                 darken(px, d, a, &decode, lut);
             });
-        });
-    let size = [region.width, region.height];
-    RegionImages {
-        region,
-        composite: ColorImage::new(size, comp),
-        shading: ColorImage::new(size, shading),
-        lambertian: ColorImage::new(size, lamb),
-        shadow: ColorImage::new(size, shad),
-    }
+        },
+    )
 }
 
 /// Applies the shadow's darkening `d` to the background's share `1 - a`
@@ -347,54 +360,34 @@ pub fn preview_scaled(
         lut,
     );
     let bw = base.composite.width();
-    let n = ow * oh;
-    let mut comp = vec![Color32::BLACK; n];
-    let mut shading = vec![Color32::BLACK; n];
-    let mut lamb = vec![Color32::BLACK; n];
-    let mut shad = vec![Color32::WHITE; n];
-    comp.par_chunks_mut(ow)
-        .zip(shading.par_chunks_mut(ow))
-        .zip(lamb.par_chunks_mut(ow))
-        .zip(shad.par_chunks_mut(ow))
-        .enumerate()
-        .for_each(|(oy, (((crow, srow), lrow), hrow))| {
-            let y =
-                region.y + (((oy as f32 + 0.5) * sy) as usize).min(region.height.saturating_sub(1));
-            let in_crop_row = y >= crop.y && y < crop.y + crop.height;
-            for (o, &x) in cols.iter().enumerate() {
-                let j = y * bw + x;
-                if let (Some(&c), Some(&s)) =
-                    (base.composite.pixels.get(j), base.shading.pixels.get(j))
-                {
-                    crow[o] = c;
-                    srow[o] = s;
-                    lrow[o] = s;
-                }
-                let mut a = 0.0;
-                if in_crop_row && x >= crop.x && x < crop.x + crop.width {
-                    let i = (y - crop.y) * crop.width + (x - crop.x);
-                    let (c, g, gl) = relight.at(i);
-                    crow[o] = Color32::from_rgb(c[0], c[1], c[2]);
-                    a = object.mask.data[i];
-                    if a > 0.0 {
-                        srow[o] = Color32::from_gray(g);
-                        lrow[o] = Color32::from_gray(gl);
-                    }
-                }
-                if let Some(d) = shadow.and_then(|sh| sh.darkening_at(x, y)) {
-                    let px = [&mut crow[o], &mut srow[o], &mut lrow[o], &mut hrow[o]];
-                    darken(px, d, a, &decode, lut);
+    fill_region(region, [ow, oh], |oy, [crow, srow, lrow, hrow]| {
+        let y = region.y + (((oy as f32 + 0.5) * sy) as usize).min(region.height.saturating_sub(1));
+        let in_crop_row = y >= crop.y && y < crop.y + crop.height;
+        for (o, &x) in cols.iter().enumerate() {
+            let j = y * bw + x;
+            if let (Some(&c), Some(&s)) = (base.composite.pixels.get(j), base.shading.pixels.get(j))
+            {
+                crow[o] = c;
+                srow[o] = s;
+                lrow[o] = s;
+            }
+            let mut a = 0.0;
+            if in_crop_row && x >= crop.x && x < crop.x + crop.width {
+                let i = (y - crop.y) * crop.width + (x - crop.x);
+                let (c, g, gl) = relight.at(i);
+                crow[o] = Color32::from_rgb(c[0], c[1], c[2]);
+                a = object.mask.data[i];
+                if a > 0.0 {
+                    srow[o] = Color32::from_gray(g);
+                    lrow[o] = Color32::from_gray(gl);
                 }
             }
-        });
-    let size = [ow, oh];
-    RegionImages {
-        region,
-        composite: ColorImage::new(size, comp),
-        shading: ColorImage::new(size, shading),
-        lambertian: ColorImage::new(size, lamb),
-        shadow: ColorImage::new(size, shad),
-    }
+            if let Some(d) = shadow.and_then(|sh| sh.darkening_at(x, y)) {
+                let px = [&mut crow[o], &mut srow[o], &mut lrow[o], &mut hrow[o]];
+                darken(px, d, a, &decode, lut);
+            }
+        }
+    })
 }
 
 #[cfg(test)]

@@ -141,28 +141,27 @@ impl EditorApp {
             ui.label(format!("backend: {short}"))
                 .on_hover_text(label.as_str());
             ui.separator();
-            let intrinsic = self.config.stages.intrinsic.name();
-            ui.label(
-                if intrinsic.contains(crate::infer::builtin::INTRINSIC_NAME) {
-                    "layers: learned (RGB shading)".to_owned()
-                } else {
-                    format!("layers: {intrinsic}")
-                },
-            );
+            let stages = &self.config.stages;
+            ui.label(stage_label(
+                "layers",
+                stages.intrinsic.name(),
+                crate::infer::builtin::INTRINSIC_NAME,
+                "learned (RGB shading)",
+            ));
             ui.separator();
-            let normals = self.config.stages.normals.name();
-            ui.label(if normals.contains(crate::infer::builtin::NORMALS_NAME) {
-                "normals: learned (object), layout prior (scene)".to_owned()
-            } else {
-                format!("normals: {normals}")
-            });
+            ui.label(stage_label(
+                "normals",
+                stages.normals.name(),
+                crate::infer::builtin::NORMALS_NAME,
+                "learned (object), layout prior (scene)",
+            ));
             ui.separator();
-            let depth = self.config.stages.depth.name();
-            ui.label(if depth.contains(crate::infer::builtin::DEPTH_NAME) {
-                "depth: learned".to_owned()
-            } else {
-                format!("depth: {depth}")
-            });
+            ui.label(stage_label(
+                "depth",
+                stages.depth.name(),
+                crate::infer::builtin::DEPTH_NAME,
+                "learned",
+            ));
             ui.separator();
             let resh = self.config.stages.reshader.name().to_owned();
             let t = match (self.edit.reshading, self.stats.last_reshade) {
@@ -349,5 +348,15 @@ impl EditorApp {
                 });
             });
         self.shortcuts_open = open;
+    }
+}
+
+/// `what: learned` when the stage runs the shipped network `builtin`, else
+/// `what: <stage name>`.
+fn stage_label(what: &str, stage: &str, builtin: &str, learned: &str) -> String {
+    if stage.contains(builtin) {
+        format!("{what}: {learned}")
+    } else {
+        format!("{what}: {stage}")
     }
 }
