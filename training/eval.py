@@ -14,10 +14,12 @@ in the decomposition's units:
   image PSNR    I = A * S with the app's albedo A, linear RGB, peak 1:
                 10 log10(1 / MSE); "pooled" uses the pooled MSE, "mean" averages
                 per-sample PSNRs
+  image SSIM    of the same I against A * S_true (Gaussian window, sigma 1.5,
+                channels averaged), averaged over the mask, then over samples
 
 for (a) the Lambertian input S~ (channel 4 of the input) and (b) the network;
 per sample variant too (a: estimated light, b: edited light, x: object from
-another light), over all held-out samples and over each split, and the mean
+another light), per object kind within each split, over all held-out samples and over each split, and the mean
 shading inside the mask (Lambertian, network, truth: does the net move the
 level, and toward the truth?). A ten-input model gets light_set = 1 on b
 samples (the light was set), 0 otherwise, as the app gives it. Writes a JSON
@@ -54,6 +56,38 @@ def split_of(scene_id: int) -> str:
     return "select" if scene_id % 20 == 9 else "test"
 
 
+def _blur(img, sigma=1.5, radius=3):
+    """Gaussian blur of a 2-D array (edge-replicated), for SSIM's local statistics."""
+    k = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
+    k /= k.sum()
+    p = np.pad(img, radius, mode="edge")
+    p = sum(k[i] * p[:, i:i + img.shape[1]] for i in range(len(k)))
+    return sum(k[i] * p[i:i + img.shape[0]] for i in range(len(k)))
+
+
+def ssim(img, ref, m):
+    """Mean SSIM (Gaussian window, sigma 1.5, constants for peak 1) of two
+    [3,H,W] linear images, channels averaged, over the pixels of mask m."""
+    c1, c2 = 0.01 ** 2, 0.03 ** 2
+    out = []
+    for x, y in zip(np.clip(img, 0, 1), np.clip(ref, 0, 1)):
+        mx, my = _blur(x), _blur(y)
+        vx, vy, cxy = _blur(x * x) - mx * mx, _blur(y * y) - my * my, _blur(x * y) - mx * my
+        s = ((2 * mx * my + c1) * (2 * cxy + c2)) / ((mx * mx + my * my + c1) * (vx + vy + c2))
+        out.append(s[m].mean())
+    return float(np.mean(out))
+
+
+def level_guard(sn, sl, m, band):
+    """The app's level guard (src/reshade.rs): the network's shading scaled so
+    that its mean inside the mask is within `band` (e.g. 0.15 = +-15%) of the
+    Lambertian input's; 0 or None leaves it as it is."""
+    if not band:
+        return sn
+    r = sn[m].mean() / max(sl[m].mean(), 1e-6)
+    return sn * (np.clip(r, 1 - band, 1 + band) / max(r, 1e-6))
+
+
 def psnr(mse):
     return float(10 * np.log10(1.0 / max(mse, 1e-12)))
 
@@ -64,6 +98,8 @@ def main():
     ap.add_argument("--data", default=os.path.join(HERE, "data", "samples", "val"))
     ap.add_argument("--json", default=os.path.join(HERE, "eval_results.json"))
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--level-band", type=float, default=0.0,
+                    help="apply the app's level guard with this band (0.15 = +-15%%); 0 = the raw network")
     a = ap.parse_args()
     import onnxruntime as ort
 
@@ -83,12 +119,15 @@ def main():
         sl = decode(x[4])
         if n_in == 10:  # the app's nine + light_set (model.py): set for b, the edited light
             x = np.concatenate([x, np.full_like(x[:1], 1.0 if str(z["variant"]) == "b" else 0.0)])
-        sn = decode(run(sess, x)[0])
+        sn = level_guard(decode(run(sess, x)[0]), sl, (x[0] > 0.5) & np.isfinite(sl), a.level_band)
         sp = split_of(int(z["scene"]))
         var = "variant_" + str(z["variant"])
-        for name in ("all", var, sp, f"{sp}_{var}"):
+        kind = "kind_" + json.loads(str(z["meta"])).get("kind", "unknown")
+        ref = alb * st[None]
+        ss_l, ss_n = ssim(alb * sl[None], ref, m), ssim(alb * sn[None], ref, m)
+        for name in ("all", var, sp, f"{sp}_{var}", f"{sp}_{kind}"):
             g = groups.setdefault(name, {"n": 0, "px": 0, "se_l": 0.0, "se_n": 0.0, "ie_l": 0.0, "ie_n": 0.0,
-                                         "psnr_l": [], "psnr_n": [], "scenes": set(),
+                                         "psnr_l": [], "psnr_n": [], "ssim_l": [], "ssim_n": [], "scenes": set(),
                                          "sum_l": 0.0, "sum_n": 0.0, "sum_t": 0.0})
             g["n"] += 1
             g["scenes"].add(int(z["scene"]))
@@ -104,6 +143,8 @@ def main():
             g["ie_n"] += float(inn.sum())
             g["psnr_l"].append(psnr(il.mean()))
             g["psnr_n"].append(psnr(inn.mean()))
+            g["ssim_l"].append(ss_l)
+            g["ssim_n"].append(ss_n)
     out = {"model": os.path.relpath(a.model, os.path.dirname(HERE)), "data": os.path.relpath(a.data, HERE)}
     for name, g in sorted(groups.items()):
         mse_l, mse_n = g["se_l"] / g["px"], g["se_n"] / g["px"]
@@ -114,6 +155,8 @@ def main():
             "image_psnr_pooled_network": psnr(g["ie_n"] / (3 * g["px"])),
             "image_psnr_mean_lambertian": float(np.mean(g["psnr_l"])),
             "image_psnr_mean_network": float(np.mean(g["psnr_n"])),
+            "image_ssim_mean_lambertian": float(np.mean(g["ssim_l"])),
+            "image_ssim_mean_network": float(np.mean(g["ssim_n"])),
             # Mean shading inside the mask: does the net move the level, and toward the truth?
             "mean_shading_lambertian": g["sum_l"] / g["px"], "mean_shading_network": g["sum_n"] / g["px"],
             "mean_shading_truth": g["sum_t"] / g["px"],

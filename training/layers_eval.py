@@ -6,7 +6,9 @@ runs), with `--model normals=classical --model intrinsic=classical
 --model depth=classical` ("classical"), with `--model depth=classical`
 ("previous": the previous default, learned normals and intrinsic layers with
 the depth integrated from the normals; before the depth net, "previous" was
-`--model intrinsic=classical`, as the intrinsic model card reports) and with
+`--model intrinsic=classical`, as the intrinsic model card reports; the flags
+$RELIGHT_EVAL_PREVIOUS replace it when set, e.g. "--reshade old.onnx" to
+compare re-shaders on the learned layers) and with
 the built-in learned networks ("learned", today's default);
 nothing here was used for training or for any choice made on the "test"
 split.
@@ -113,7 +115,10 @@ def harmonize(bin_, bg, comp, mask, out, layers, normals, light=None, reshade=Tr
     if normals == "classical":
         cmd += ["--model", "normals=classical", "--model", "intrinsic=classical", "--model", "depth=classical"]
     elif normals == "previous":
-        cmd += ["--model", "depth=classical"]
+        # RELIGHT_EVAL_PREVIOUS replaces these flags when the previous default
+        # differs elsewhere (e.g. "--reshade old.onnx" for a new re-shader).
+        prev = os.environ.get("RELIGHT_EVAL_PREVIOUS")
+        cmd += prev.split() if prev is not None else ["--model", "depth=classical"]
     else:
         # Extra flags for the learned run only (choices made on "select").
         cmd += os.environ.get("RELIGHT_EVAL_EXTRA", "").split()

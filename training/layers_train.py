@@ -50,6 +50,7 @@ from PIL import Image
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from layers_model import DepthNet, NormalsNet  # noqa: E402
+from model import init_from_onnx  # noqa: E402
 
 LUM = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
 
@@ -207,21 +208,6 @@ def depth_loss(pred, target, wt):
         gy = ((d[..., 1:, :] - d[..., :-1, :]).abs() * wy).sum() / wy.sum().clamp(min=1.0)
         total = total + 0.5 * (gx + gy) / 4
     return total
-
-
-def init_from_onnx(net, path):
-    """Copies every weight of an exported net whose name and shape match (the body)."""
-    import onnx
-    from onnx import numpy_helper
-
-    own = net.state_dict()
-    got = 0
-    for init in onnx.load(path).graph.initializer:
-        if init.name in own and tuple(own[init.name].shape) == tuple(init.dims):
-            own[init.name] = torch.from_numpy(numpy_helper.to_array(init).copy())
-            got += 1
-    net.load_state_dict(own)
-    return got
 
 
 def main():

@@ -121,3 +121,18 @@ def widen_inputs(state, old=9):
 
 def param_count(m):
     return sum(p.numel() for p in m.parameters())
+
+
+def init_from_onnx(net, path):
+    """Copies every weight of an exported net whose name and shape match (the body)."""
+    import onnx
+    from onnx import numpy_helper
+
+    own = net.state_dict()
+    got = 0
+    for init in onnx.load(path).graph.initializer:
+        if init.name in own and tuple(own[init.name].shape) == tuple(init.dims):
+            own[init.name] = torch.from_numpy(numpy_helper.to_array(init).copy())
+            got += 1
+    net.load_state_dict(own)
+    return got

@@ -30,7 +30,13 @@ input [9,H,W], target [1,H,W] (= 1/(1+k S_true)), albedo [3,H,W] (the app's),
 valid [1,H,W] (target defined), k, and meta. Scenes with id % 10 == 9 are the
 held-out validation scenes (never trained on).
 
-Usage: prepare.py [--follow]   (resumable; --follow keeps polling for new renders)
+Scenes of the learned layers' renderer (render/layers.py: `lNNNNN` folders, one
+image per light with the object in place, no object-free background) are
+taken too (layers_scene: the background is the first image with the object
+filled in), so the re-shader can train on the layers data.
+
+Usage: prepare.py [--follow] [--renders DIR] [--out DIR] [--split auto|train|val]
+       (resumable; --follow keeps polling for new renders)
 Binary: $RELIGHT_BIN, else target/release/relight, else target/debug/relight.
 """
 
@@ -183,23 +189,95 @@ def scale_k(s_est, s_true, valid, mask):
     return float(s_est[ok].sum() / s_true[ok].sum())
 
 
-def make_sample(binary, scene_dir, variant, out_path, tmp_root):
+LUM = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+
+
+def push_pull_fill(img, hole):
+    """img [H,W,C] with the `hole` pixels replaced by a smooth fill from the
+    rest (push-pull: mask-weighted 2x2 averages down to 1 px, then back up,
+    each level blending its known average over the coarser fill by the
+    fraction of known pixels)."""
+    import torch
+    import torch.nn.functional as F
+
+    w = torch.from_numpy((~hole).astype(np.float32))[None, None]
+    t = torch.from_numpy(np.ascontiguousarray(img, dtype=np.float32)).permute(2, 0, 1)[None] * w
+    pyr = [(t, w)]
+    while min(pyr[-1][1].shape[-2:]) > 1:
+        t, w = (F.avg_pool2d(q, 2, ceil_mode=True) for q in pyr[-1])
+        pyr.append((t, w))
+    t, w = pyr[-1]
+    fill = t / w.clamp(min=1e-6)
+    for t, w in reversed(pyr[:-1]):
+        up = F.interpolate(fill, size=t.shape[-2:], mode="bilinear", align_corners=False)
+        fill = torch.where(w > 0, t / w.clamp(min=1e-6), up) * w + up * (1 - w)
+    out = fill[0].permute(1, 2, 0).numpy()
+    return np.where(hole[..., None], out, img).astype(np.float32)
+
+
+def layers_scene(scene_dir, tmp):
+    """A scene of render/layers.py (one image per light, object in place,
+    linear, exposure 1) as the files and truth of a render.py scene: the
+    images exposed like render.py (97th luminance percentile of the first to
+    0.8) and written as sRGB PNGs; the background is the first image with the
+    object (its mask dilated by 3 px) filled by push-pull, since these scenes
+    have no object-free render (its cast shadow stays, as the object was
+    there when the light was fitted); shading = luminance(image) /
+    luminance(albedo) times the exposure, as render.py's; light strengths and
+    ambients times the exposure."""
+    z = np.load(os.path.join(scene_dir, "truth.npz"))
     meta = json.load(open(os.path.join(scene_dir, "meta.json")))
-    truth = np.load(os.path.join(scene_dir, "truth.npz"))
-    sid = meta["id"]
+    ia, ib = z["img_a"].astype(np.float32), z["img_b"].astype(np.float32)
+    a = z["mask"].astype(np.float32) / 255.0
+    alb = z["A"].astype(np.float32)
+    la = np.maximum(alb @ LUM, 0)
+    ok = z["valid"] & (la > 1e-3)
+    e = 0.8 / max(float(np.percentile(ia @ LUM, 97)), 1e-4)
+    import torch
+    import torch.nn.functional as F
+
+    hole = F.max_pool2d(torch.from_numpy((a > 0.01).astype(np.float32))[None, None], 7, 1, 3)[0, 0].numpy() > 0
+    files = {n: os.path.join(tmp, n + ".png") for n in ("bg", "comp_a", "comp_b", "mask")}
+    write_png_srgb(files["bg"], push_pull_fill(ia, hole) * e)
+    write_png_srgb(files["comp_a"], ia * e)
+    write_png_srgb(files["comp_b"], ib * e)
+    m = mi()
+    mk = np.ascontiguousarray(np.repeat(a[..., None], 3, axis=-1), dtype=np.float32)
+    m.Bitmap(mk).convert(m.Bitmap.PixelFormat.RGB, m.Struct.Type.UInt8, False).write(files["mask"])
+
+    def shading(img):
+        return np.where(ok, e * (img @ LUM) / np.maximum(la, 1e-3), 0.0).astype(np.float32)
+
+    truth = {"mask": a, "S_a": shading(ia), "S_b": shading(ib), "valid_a": ok, "valid_b": ok}
+    for k in ("light_a", "light_b"):
+        meta[k] = dict(meta[k], strength=e * meta[k]["strength"], ambient=e * meta[k]["ambient"])
+    meta["exposure"] = e
+    return files, truth, meta
+
+
+def render_scene(scene_dir):
+    """A render.py scene as it is on disk."""
+    files = {n: os.path.join(scene_dir, n + ".png") for n in ("bg", "comp_a", "comp_b", "mask")}
+    return files, np.load(os.path.join(scene_dir, "truth.npz")), json.load(open(os.path.join(scene_dir, "meta.json")))
+
+
+def make_sample(binary, scene_dir, variant, out_path, tmp_root):
+    sid = int(os.path.basename(scene_dir.rstrip("/"))[1:])
     tmp = os.path.join(tmp_root, f"s{sid:05d}_{variant}.{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     os.makedirs(tmp)
     try:
-        bg = os.path.join(scene_dir, "bg.png")
-        mask = os.path.join(scene_dir, "mask.png")
-        comp = os.path.join(scene_dir, "comp_a.png")
+        if os.path.basename(scene_dir.rstrip("/")).startswith("l"):
+            files, truth, meta = layers_scene(scene_dir, tmp)
+        else:
+            files, truth, meta = render_scene(scene_dir)
+        bg, mask, comp = files["bg"], files["mask"], files["comp_a"]
         a = truth["mask"]
         s_true_comp = truth["S_a"]
         valid_comp = truth["valid_a"]
         if variant == "x":
             ca = srgb_to_linear(read_png(comp))
-            cb = srgb_to_linear(read_png(os.path.join(scene_dir, "comp_b.png")))
+            cb = srgb_to_linear(read_png(files["comp_b"]))
             comp = os.path.join(tmp, "composite.png")
             write_png_srgb(comp, a[..., None] * cb + (1 - a[..., None]) * ca)
             s_true_comp = a * truth["S_b"] + (1 - a) * truth["S_a"]
@@ -254,6 +332,8 @@ def main():
     ap.add_argument("--out", default=os.path.join(HERE, "data", "samples"))
     ap.add_argument("--follow", action="store_true", help="keep polling for new renders")
     ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--split", choices=("auto", "train", "val"), default="auto",
+                    help="where the samples go: auto = val for scene id %% 10 == 9, else train")
     a = ap.parse_args()
     binary = relight_bin()
     tmp_root = os.path.join(HERE, "data", "prep_tmp")
@@ -263,12 +343,13 @@ def main():
     failed = set()
     while True:
         did = 0
-        scenes = sorted(s for s in os.listdir(a.renders) if s.startswith("s") and "." not in s
+        scenes = sorted(s for s in os.listdir(a.renders) if s[:1] in ("s", "l") and "." not in s
                         and os.path.exists(os.path.join(a.renders, s, "meta.json")))
         for s in scenes:
             sid = int(s[1:])
             for v in a.variants.split(","):
-                out = os.path.join(a.out, "val" if is_val(sid) else "train", f"{s}_{v}.npz")
+                split = a.split if a.split != "auto" else ("val" if is_val(sid) else "train")
+                out = os.path.join(a.out, split, f"{s}_{v}.npz")
                 if os.path.exists(out) or (s, v) in failed:
                     continue
                 t0 = time.time()

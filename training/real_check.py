@@ -12,7 +12,9 @@ edit, --reshade none, 256 px working size: the re-shader's working size in
 the app), then runs each model on the layers' channels and reports, per
 composite, the ratio mean(S_net) / mean(S~) inside the mask, for an
 estimated light (light_set 0) and, for ten-input models, for the same light
-set by the user (light_set 1).
+set by the user (light_set 1). `--level-band 0.15` applies the app's level
+guard to the network's shading first (what the app shows); without it the
+raw network is measured.
 
 Layers are cached in training/data/real_grid/ (git-ignored; the photos are not
 the project's). Usage:
@@ -34,7 +36,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import prepare as P  # noqa: E402
-from eval import decode, run  # noqa: E402
+from eval import decode, level_guard, run  # noqa: E402
 
 EXAMPLES = os.path.join(os.path.dirname(HERE), "..", "shared", "examples")
 
@@ -71,6 +73,9 @@ def main():
     ap.add_argument("models", nargs="+")
     ap.add_argument("--out", default=os.path.join(HERE, "data", "real_grid"))
     ap.add_argument("--json", default=None)
+    ap.add_argument("--level-band", type=float, default=0.0,
+                    help="apply the app's level guard (src/reshade.rs LEVEL_BAND, 0.15) as the app does; "
+                    "0 = the raw network")
     a = ap.parse_args()
     import onnxruntime as ort
 
@@ -92,7 +97,7 @@ def main():
             row = {}
             for flag in ((0.0, 1.0) if ten else (None,)):
                 xx = x if flag is None else np.concatenate([x, np.full_like(x[:1], flag)])
-                sn = decode(run(sess, xx)[0])
+                sn = level_guard(decode(run(sess, xx)[0]), sl, inside, a.level_band)
                 row["estimated" if not flag else "set"] = float(sn[inside].mean() / max(sl[inside].mean(), 1e-6))
             rows[name] = row
         logs = np.log([r["estimated"] for r in rows.values()])

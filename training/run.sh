@@ -16,6 +16,11 @@
 #       render-held-out render-layers-held-out eval-layers photos-layers
 #                              the learned depth (assets/models/depth.onnx, DEPTH_MODEL_CARD.md;
 #                              its body starts from the shipped normals net)
+#   training/run.sh setup render-layers render-held-out prepare-reshade-layers \
+#       train-reshade-layers export-reshade-layers eval-reshade-layers
+#                              the re-shader fine-tuned on inputs built with the learned layers
+#                              (assets/models/reshade.onnx from the previous one; RESHADE_INIT
+#                              names another start; MODEL_CARD.md)
 #
 # Environment: SCENES (default 400: scene ids 0..SCENES-1), SPP (64), MINUTES (training
 # minutes for this call, default 50), RELIGHT_BIN (default target/release/relight, then
@@ -75,6 +80,25 @@ eval_layers() {
 }
 photos_layers() { nice -n 19 "$PY" training/layers_photos.py --json training/layers_photos.json; }
 light_fit_check() { for split in select test; do nice -n 19 "$PY" training/light_fit_check.py --split $split; done; }
+# The re-shader on the learned layers' inputs: samples from the layers scenes (all
+# training) and from the re-shader's held-out renders (validation), then a fine-tune
+# of the shipped re-shader on them (training/data/samples_layers, checkpoints_reshade2).
+prepare_reshade_layers() {
+  nice -n 19 "$PY" training/prepare.py --renders training/data/layers --out training/data/samples_layers --split train
+  nice -n 19 "$PY" training/prepare.py --renders training/data/render --out training/data/samples_layers --split val
+}
+train_reshade_layers() {
+  local init=()
+  [ -e training/checkpoints_reshade2/last.pt ] || init=(--init-onnx "${RESHADE_INIT:-assets/models/reshade.onnx}")
+  nice -n 19 "$PY" training/train.py --data training/data/samples_layers --ckpt training/checkpoints_reshade2 \
+    "${init[@]}" --lr 3e-4 --bg-patch 0.5 --variant-weights b=2 --minutes "$MINUTES"
+}
+export_reshade_layers() {
+  nice -n 19 "$PY" training/export.py --ckpt training/checkpoints_reshade2/best.pt --json training/export_results.json
+}
+eval_reshade_layers() {
+  nice -n 19 "$PY" training/eval.py --data training/data/samples_layers/val --json training/eval_results.json
+}
 shadow_eval() {
   for split in select test; do
     nice -n 19 "$PY" training/shadow_eval.py --split $split --json training/shadow_eval_$split.json
@@ -94,6 +118,8 @@ for s in "${steps[@]}"; do
     photos-layers) photos_layers ;; light-fit-check) light_fit_check ;;
     train-intrinsic) train_intrinsic ;; export-intrinsic) export_intrinsic ;;
     train-depth) train_depth ;; export-depth) export_depth ;;
+    prepare-reshade-layers) prepare_reshade_layers ;; train-reshade-layers) train_reshade_layers ;;
+    export-reshade-layers) export_reshade_layers ;; eval-reshade-layers) eval_reshade_layers ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
 done

@@ -34,7 +34,8 @@ Lambertian, on the "select" half of the held-out scenes, id % 20 == 9; the
 "test" half is left to eval.py); a new run resumes from last.pt. New samples written by prepare.py meanwhile are picked up every
 --val-every (100) steps.
 
-Usage: train.py [--minutes 50] [--batch 12] [--crop 160] [--lr 1e-3]
+Usage: train.py [--minutes 50] [--batch 12] [--crop 160] [--lr 1e-3] [--data DIR] [--ckpt DIR]
+                [--init CKPT | --init-onnx MODEL]
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ import torch.nn.functional as F
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from model import ReshadeNet, light_set_of, param_count, widen_inputs, with_light_set  # noqa: E402
+from model import ReshadeNet, init_from_onnx, light_set_of, param_count, widen_inputs, with_light_set  # noqa: E402
 
 CROP = 160
 EXPOSURE = 0.5  # log-range of the exposure augmentation
@@ -261,6 +262,8 @@ def main():
     ap.add_argument("--max-steps", type=int, default=10 ** 9)
     ap.add_argument("--init", default="", help="start a new run from this checkpoint's weights "
                     "(a nine-input checkpoint is widened with zero weights on light_set)")
+    ap.add_argument("--init-onnx", default="", help="start a new run from an exported model's weights "
+                    "(e.g. the shipped assets/models/reshade.onnx: fine-tuning on new inputs)")
     ap.add_argument("--bg-patch", type=float, default=BG_PATCH, help="probability of the background-patch "
                     "augmentation (bg_patch; 0 turns it off)")
     ap.add_argument("--variant-weights", default="", help="sampling weights per variant, e.g. b=2 (default all 1)")
@@ -280,6 +283,8 @@ def main():
         opt.load_state_dict(st["opt"])
         step, seconds, best = st["step"], st["seconds"], st.get("best", best)
         print(f"resumed at step {step} ({seconds / 60:.1f} min trained), best val {best:.5f}", flush=True)
+    elif a.init_onnx:
+        print(f"initialised from {a.init_onnx}: {init_from_onnx(net, a.init_onnx)} tensors", flush=True)
     elif a.init:
         state = torch.load(a.init, map_location="cpu", weights_only=False)["model"]
         if state["enc.0.0.conv.weight"].shape[1] != net.enc[0][0].conv.weight.shape[1]:
