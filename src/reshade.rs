@@ -103,6 +103,40 @@ pub fn decode_inverse_shading(x: f32) -> f32 {
     1.0 / x.clamp(1e-3, 1.0) - 1.0
 }
 
+/// How far re-shading may move the object's mean shading from its Lambertian
+/// input's: +-15%. On the training renders the true shading inside an object
+/// is on average ~20% below the Lambertian (occlusion the ambient term
+/// ignores), and the networks learn that; on photographs the same correction
+/// darkened every shared composite (median 0.65x, down to 0.37x), and the
+/// level of a light the user set is the user's. So the network refines the
+/// pattern (shadows, occlusion, interreflection) and may correct the level
+/// only this far ([`guard_level`]).
+pub const LEVEL_BAND: f32 = 0.15;
+
+/// Scales `refined` so that its mean inside the object (`mask > 0.5`) is
+/// within `band` of `lambertian`'s (the ratio clamped to `[1 - band, 1 +
+/// band]`); unchanged when the ratio is already inside, or when the object or
+/// the Lambertian mean is empty or zero.
+pub fn guard_level(refined: &mut Plane, lambertian: &Plane, mask: &Plane, band: f32) {
+    let (mut r, mut l) = (0.0f64, 0.0f64);
+    for ((&m, &a), &b) in mask.data.iter().zip(&refined.data).zip(&lambertian.data) {
+        if m > 0.5 {
+            r += f64::from(a);
+            l += f64::from(b);
+        }
+    }
+    if !(r > 1e-9 && l > 1e-9) {
+        return;
+    }
+    let ratio = r / l;
+    let band = f64::from(band.clamp(0.0, 1.0));
+    let target = ratio.clamp(1.0 - band, 1.0 + band);
+    if target != ratio {
+        let k = (target / ratio) as f32;
+        refined.data.iter_mut().for_each(|v| *v *= k);
+    }
+}
+
 /// A method that turns the Lambertian composite shading into refined shading.
 pub trait Reshader: Send + Sync {
     /// A short name for logs and the status bar.
@@ -130,6 +164,29 @@ impl Reshader for NoReshade {
 mod tests {
     use super::*;
     use glam::Vec3;
+
+    #[test]
+    fn the_level_guard_keeps_the_mean_within_the_band_and_the_pattern() {
+        let row = |v: [f32; 4]| Plane::from_vec(4, 1, v.to_vec()).unwrap();
+        let mask = row([1.0, 1.0, 1.0, 0.0]);
+        let lam = Plane::filled(4, 1, 1.0);
+        // Mean 0.5 inside: scaled up to 0.85, the pattern kept.
+        let mut dark = row([0.25, 0.5, 0.75, 9.0]);
+        guard_level(&mut dark, &lam, &mask, LEVEL_BAND);
+        let mean = (dark.data[0] + dark.data[1] + dark.data[2]) / 3.0;
+        assert!((mean - 0.85).abs() < 1e-5, "{mean}");
+        assert!((dark.data[2] / dark.data[0] - 3.0).abs() < 1e-5);
+        // Inside the band: untouched.
+        let mut near = row([0.9, 1.0, 1.1, 0.0]);
+        let before = near.clone();
+        guard_level(&mut near, &lam, &mask, LEVEL_BAND);
+        assert_eq!(near, before);
+        // No object or black Lambertian: untouched, no NaN.
+        let mut any = Plane::filled(4, 1, 2.0);
+        guard_level(&mut any, &lam, &Plane::filled(4, 1, 0.0), LEVEL_BAND);
+        guard_level(&mut any, &Plane::filled(4, 1, 0.0), &mask, LEVEL_BAND);
+        assert!(any.data.iter().all(|&v| v == 2.0));
+    }
 
     #[test]
     fn encoding_follows_the_contract() {

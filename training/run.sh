@@ -97,7 +97,13 @@ export_reshade_layers() {
   nice -n 19 "$PY" training/export.py --ckpt training/checkpoints_reshade2/best.pt --json training/export_results.json
 }
 eval_reshade_layers() {
+  # The raw network, then with the app's level guard (src/reshade.rs LEVEL_BAND): what the app shows.
   nice -n 19 "$PY" training/eval.py --data training/data/samples_layers/val --json training/eval_results.json
+  nice -n 19 "$PY" training/eval.py --data training/data/samples_layers/val --level-band 0.15 \
+    --json training/eval_results_guarded.json
+  nice -n 19 "$PY" training/real_check.py assets/models/reshade.onnx --json training/real_check_results.json
+  nice -n 19 "$PY" training/real_check.py assets/models/reshade.onnx --level-band 0.15 \
+    --json training/real_check_results_guarded.json
 }
 shadow_eval() {
   for split in select test; do

@@ -29,8 +29,8 @@ pub struct Cli {
     pub config: Option<PathBuf>,
     /// Run an ONNX model in a slot: intrinsic, normals, depth, albedo or
     /// reshade. PATH `builtin` selects the built-in (the shipped network for
-    /// normals and reshade), `classical` the classical estimator (for
-    /// reshade: none). Repeatable.
+    /// intrinsic, normals, depth and reshade), `classical` the classical
+    /// estimator (for reshade: none). Repeatable.
     #[arg(long = "model", global = true, value_name = "SLOT=PATH", value_parser = parse_model)]
     pub models: Vec<(Slot, PathBuf)>,
 }

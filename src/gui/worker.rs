@@ -453,7 +453,8 @@ mod tests {
         }
         fn reshade(&self, input: &ReshadeInput<'_>) -> crate::Result<Plane> {
             std::thread::sleep(Duration::from_millis(40));
-            Ok(input.lambertian.map(|s| s * 2.0))
+            // Within the level guard's band, so it comes back unchanged.
+            Ok(input.lambertian.map(|s| s * 1.1))
         }
     }
 
@@ -494,9 +495,9 @@ mod tests {
         assert!(got.reshaded);
         // Most of the ten requests never ran: they were replaced in the mailbox.
         assert!(w.superseded.load(Ordering::Relaxed) >= 5);
-        // Refined is the re-shader's output (twice the Lambertian).
+        // Refined is the re-shader's output (1.1x the Lambertian).
         let lam = lambertian(&object, &got.light.light());
-        assert!((got.refined.data[0] - 2.0 * lam.data[0]).abs() < 1e-5);
+        assert!((got.refined.data[0] - 1.1 * lam.data[0]).abs() < 1e-5);
     }
 
     #[test]

@@ -121,8 +121,9 @@ pub fn lambertian(object: &ObjectAnalysis, light: &Light) -> Plane {
 }
 
 /// Runs `reshader` on the Lambertian composite (the paper's channels) for a
-/// light that is estimated or the user's (`origin`), and checks its output:
-/// same size, finite.
+/// light that is estimated or the user's (`origin`), checks its output (same
+/// size, finite) and keeps its mean level inside the object within
+/// [`crate::reshade::LEVEL_BAND`] of the Lambertian's.
 pub fn reshade(
     reshader: &dyn Reshader,
     object: &ObjectAnalysis,
@@ -130,7 +131,7 @@ pub fn reshade(
     origin: LightOrigin,
 ) -> Result<Plane> {
     let rgb = recombine(&object.intrinsic.albedo, lambertian);
-    let refined = reshader.reshade(&ReshadeInput {
+    let mut refined = reshader.reshade(&ReshadeInput {
         mask: &object.mask,
         rgb: &rgb,
         lambertian,
@@ -139,6 +140,12 @@ pub fn reshade(
         origin,
     })?;
     check_refined(reshader.name(), &refined, lambertian)?;
+    crate::reshade::guard_level(
+        &mut refined,
+        lambertian,
+        &object.mask,
+        crate::reshade::LEVEL_BAND,
+    );
     Ok(refined)
 }
 
@@ -405,6 +412,40 @@ mod tests {
         // Same luminance either way (the colours have unit luminance).
         let lum = crate::color::luminance;
         assert!((lum(inside) - lum(g)).abs() < 1e-4);
+    }
+
+    /// A re-shader that darkens the object five-fold comes back at 0.85x the
+    /// Lambertian's level (the level guard), its pattern kept.
+    #[test]
+    fn reshading_moves_the_level_at_most_by_the_band() {
+        struct Darken;
+        impl Reshader for Darken {
+            fn name(&self) -> &str {
+                "darken"
+            }
+            fn reshade(&self, input: &ReshadeInput<'_>) -> Result<Plane> {
+                let mut s = input.lambertian.map(|v| 0.2 * v);
+                s.set(0, 0, 0.0);
+                Ok(s)
+            }
+        }
+        let (w, h) = (24, 16);
+        let mask = Plane::filled(w, h, 1.0);
+        let object = ObjectAnalysis::facing(
+            Rgb::filled(w, h, [0.3; 3]),
+            mask,
+            Intrinsic::grey(Rgb::filled(w, h, [0.5; 3]), Plane::filled(w, h, 0.6)),
+        );
+        let lam = lambertian(&object, &Light::new(Vec3::Z, 0.5, 0.1));
+        let out = reshade(&Darken, &object, &lam, LightOrigin::Estimated).unwrap();
+        let mean = |p: &Plane| p.data.iter().sum::<f32>() / p.data.len() as f32;
+        let ratio = mean(&out) / mean(&lam);
+        assert!(
+            (ratio - (1.0 - crate::reshade::LEVEL_BAND)).abs() < 1e-4,
+            "{ratio}"
+        );
+        assert_eq!(out.get(0, 0), 0.0);
+        assert!((out.get(5, 5) / lam.get(5, 5) - out.get(9, 9) / lam.get(9, 9)).abs() < 1e-5);
     }
 
     #[test]
