@@ -186,6 +186,41 @@ impl Rect {
             height: y1 - y0,
         }
     }
+
+    /// The parts of `self` outside `other`, as at most four disjoint
+    /// rectangles (bands above and below, then left and right of the
+    /// overlap); `self` alone when they do not overlap. Lets the editor
+    /// rewrite only the pixels a new region does not cover.
+    #[must_use]
+    pub fn minus(self, other: Rect) -> Vec<Rect> {
+        let (ax1, ay1) = (self.x + self.width, self.y + self.height);
+        let (bx1, by1) = (other.x + other.width, other.y + other.height);
+        let (ix0, iy0) = (self.x.max(other.x), self.y.max(other.y));
+        let (ix1, iy1) = (ax1.min(bx1), ay1.min(by1));
+        if ix0 >= ix1 || iy0 >= iy1 {
+            return if self.width > 0 && self.height > 0 {
+                vec![self]
+            } else {
+                Vec::new()
+            };
+        }
+        let bands = [
+            (self.x, self.y, self.width, iy0 - self.y),
+            (self.x, iy1, self.width, ay1 - iy1),
+            (self.x, iy0, ix0 - self.x, iy1 - iy0),
+            (ix1, iy0, ax1 - ix1, iy1 - iy0),
+        ];
+        bands
+            .into_iter()
+            .filter(|&(_, _, w, h)| w > 0 && h > 0)
+            .map(|(x, y, width, height)| Rect {
+                x,
+                y,
+                width,
+                height,
+            })
+            .collect()
+    }
 }
 
 /// The bounding box of the pixels where `mask > threshold`; `None` if there are none.
@@ -243,5 +278,40 @@ mod tests {
             }
         );
         assert!(bounding_box(&Plane::filled(3, 3, 0.0), 0.0).is_none());
+    }
+
+    /// `minus` covers exactly the pixels of `a` outside `b`, each once.
+    #[test]
+    fn rect_minus_covers_the_difference_once() {
+        let r = |x, y, width, height| Rect {
+            x,
+            y,
+            width,
+            height,
+        };
+        let a = r(2, 3, 10, 8);
+        for b in [
+            r(4, 5, 3, 2),
+            r(0, 0, 5, 5),
+            r(8, 0, 20, 20),
+            r(20, 20, 2, 2),
+            r(0, 0, 30, 30),
+            a,
+        ] {
+            let parts = a.minus(b);
+            for y in 0..16 {
+                for x in 0..16 {
+                    let inside =
+                        |q: &Rect| x >= q.x && x < q.x + q.width && y >= q.y && y < q.y + q.height;
+                    let want = usize::from(inside(&a) && !inside(&b));
+                    assert_eq!(
+                        parts.iter().filter(|q| inside(q)).count(),
+                        want,
+                        "{b:?} at ({x}, {y})"
+                    );
+                }
+            }
+        }
+        assert!(r(1, 1, 0, 4).minus(r(9, 9, 1, 1)).is_empty());
     }
 }

@@ -956,10 +956,13 @@ impl EditorApp {
         // Only the regions that change are written: the last object's (and
         // its shadow's) back to the scene's pixels, then the new object's
         // crop (a whole-texture upload of every layer cost a frame >50 ms).
-        if let Some(old) = self.dirty.take() {
-            self.restore_region(old);
-        }
         let rect = placed.analysis.rect;
+        if let Some(old) = self.dirty.take() {
+            // The new blocks cover `rect` in their layers: there only the old
+            // region outside it needs the scene's pixels again.
+            let covered: Vec<Layer> = placed.images.keys().copied().collect();
+            self.restore_region(old, rect, &covered);
+        }
         let at = [rect.x, rect.y];
         let opts = texture_options();
         // Moved into the textures, not copied (they are not needed after).
@@ -982,15 +985,25 @@ impl EditorApp {
         self.shadow_rect = None;
     }
 
-    /// Writes the scene's display pixels back into every layer texture over `r`.
-    fn restore_region(&mut self, r: Rect) {
+    /// Writes the scene's display pixels back into every layer texture over
+    /// `r`, except, in the `covered` layers, inside `rect` (about to be
+    /// overwritten by a new placement's blocks).
+    fn restore_region(&mut self, r: Rect, rect: Rect, covered: &[Layer]) {
         let Some(scene) = &self.scene else { return };
         let opts = texture_options();
         for (layer, t) in &mut self.textures {
-            if let Some(base) = scene.images.get(layer) {
-                let block = session::crop_image(base, r);
+            let Some(base) = scene.images.get(layer) else {
+                continue;
+            };
+            let parts = if covered.contains(layer) {
+                r.minus(rect)
+            } else {
+                vec![r]
+            };
+            for part in parts {
+                let block = session::crop_image(base, part);
                 if block.width() > 0 && block.height() > 0 {
-                    t.set_partial([r.x, r.y], block, opts);
+                    t.set_partial([part.x, part.y], block, opts);
                 }
             }
         }
