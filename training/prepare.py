@@ -261,16 +261,22 @@ def render_scene(scene_dir):
     return files, np.load(os.path.join(scene_dir, "truth.npz")), json.load(open(os.path.join(scene_dir, "meta.json")))
 
 
-def make_sample(binary, scene_dir, variant, out_path, tmp_root):
-    sid = int(os.path.basename(scene_dir.rstrip("/"))[1:])
+def load_scene(scene_dir, tmp):
+    """(files, truth, meta) of a scene folder: a layers scene's files are
+    written once into `tmp` (shared by its variants), a render's are read
+    where they are."""
+    if os.path.basename(scene_dir.rstrip("/")).startswith("l"):
+        os.makedirs(tmp, exist_ok=True)
+        return layers_scene(scene_dir, tmp)
+    return render_scene(scene_dir)
+
+
+def make_sample(binary, sid, scene, variant, out_path, tmp_root):
+    files, truth, meta = scene
     tmp = os.path.join(tmp_root, f"s{sid:05d}_{variant}.{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     os.makedirs(tmp)
     try:
-        if os.path.basename(scene_dir.rstrip("/")).startswith("l"):
-            files, truth, meta = layers_scene(scene_dir, tmp)
-        else:
-            files, truth, meta = render_scene(scene_dir)
         bg, mask, comp = files["bg"], files["mask"], files["comp_a"]
         a = truth["mask"]
         s_true_comp = truth["S_a"]
@@ -347,19 +353,28 @@ def main():
                         and os.path.exists(os.path.join(a.renders, s, "meta.json")))
         for s in scenes:
             sid = int(s[1:])
-            for v in a.variants.split(","):
-                split = a.split if a.split != "auto" else ("val" if is_val(sid) else "train")
-                out = os.path.join(a.out, split, f"{s}_{v}.npz")
-                if os.path.exists(out) or (s, v) in failed:
-                    continue
+            split = a.split if a.split != "auto" else ("val" if is_val(sid) else "train")
+            todo = [(v, os.path.join(a.out, split, f"{s}_{v}.npz")) for v in a.variants.split(",")]
+            todo = [(v, out) for v, out in todo if not os.path.exists(out) and (s, v) not in failed]
+            if not todo:
+                continue
+            scene_tmp = os.path.join(tmp_root, f"{s}.scene.{os.getpid()}")
+            try:
+                scene = load_scene(os.path.join(a.renders, s), scene_tmp)
+            except Exception as ex:
+                failed.update((s, v) for v, _ in todo)
+                print(f"{s}: FAILED {ex}", flush=True)
+                continue
+            for v, out in todo:
                 t0 = time.time()
                 try:
-                    make_sample(binary, os.path.join(a.renders, s), v, out, tmp_root)
+                    make_sample(binary, sid, scene, v, out, tmp_root)
                     print(f"{s}_{v}: ok {time.time() - t0:.1f}s", flush=True)
                     did += 1
                 except Exception as ex:
                     failed.add((s, v))
                     print(f"{s}_{v}: FAILED {ex}", flush=True)
+            shutil.rmtree(scene_tmp, ignore_errors=True)
         if not a.follow:
             break
         if did == 0:
