@@ -71,7 +71,7 @@ const MIN_ELEVATION_SIN: f32 = 0.05;
 const MIN_OCCLUSION: f32 = 1.0 / 1024.0;
 /// Upsampled occlusion below this counts as none: one 16-bit code, so a
 /// pixel is darkened exactly where the written `shadow.png` is not 0.
-const MATTE_EPS: f32 = 1.0 / 65535.0;
+pub const MATTE_EPS: f32 = 1.0 / 65535.0;
 
 /// The artist's shadow controls.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]

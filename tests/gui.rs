@@ -181,6 +181,100 @@ fn a_light_drag_previews_at_pane_scale_and_redraws_at_rest() {
     assert!(off * 50 <= n, "{off} of {n} pixels far off during the drag");
 }
 
+/// With a wgpu target the drag frames are drawn by the preview shader
+/// (`gui::gpu_preview`): the composite and shading panes during a drag show
+/// what the CPU's display-resolution pass shows at rest for the same light,
+/// shadow included, within a few codes (the panes sample the layer
+/// textures with linear filtering; the shader takes the nearest display
+/// pixel), and the rest frame replaces the GPU drawing.
+#[test]
+fn a_gpu_drag_frame_draws_what_the_cpu_draws_at_rest() {
+    let rs = egui_kittest::wgpu::create_render_state(
+        egui_kittest::wgpu::default_wgpu_setup(),
+        eframe::egui_wgpu::RendererOptions::PREDICTABLE,
+    );
+    let target = relight::gui::gpu_preview::GpuTarget {
+        format: rs.target_format,
+    };
+    let cfg = EditorConfig {
+        demo_size: (900, 600),
+        display_max: 900,
+        ..config()
+    };
+    let mut app = EditorApp::new(cfg);
+    app.set_gpu_target(Some(target));
+    let mut h = Harness::builder()
+        .with_size([1100.0, 760.0])
+        .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs))
+        .build_ui_state(|ui, app: &mut EditorApp| app.ui(ui), app);
+    h.state_mut().edit.reshading = false;
+    settle(&mut h);
+    assert!(h.state().is_ready(), "{:?}", h.state().errors());
+    let panes = [
+        h.get_by_label("Composite pane").rect(),
+        h.get_by_label("Shading pane").rect(),
+    ];
+    let shots = |h: &mut Harness<'static, EditorApp>| {
+        let img = h.render().unwrap();
+        panes.map(|p| crop(&img, p, 1.0))
+    };
+    let before = shots(&mut h);
+    let rect = h.get_by_label(SPHERE).rect();
+    let (from, to) = (
+        rect.center() + Vec2::new(0.3 * rect.width(), 0.1 * rect.height()),
+        rect.center() + Vec2::new(-0.35 * rect.width(), -0.1 * rect.height()),
+    );
+    h.hover_at(from);
+    h.step();
+    h.drag_at(from);
+    h.step();
+    for i in 1..=4 {
+        h.hover_at(from + (to - from) * (i as f32 / 4.0));
+        h.step();
+    }
+    h.step();
+    assert!(
+        h.state().stats.preview_gpu,
+        "the drag frame was not drawn by the GPU"
+    );
+    let during = shots(&mut h);
+    h.drop_at(to);
+    h.step();
+    settle(&mut h);
+    let rest = shots(&mut h);
+    // The drag changed the picture (a GPU pass that drew nothing would
+    // leave the frame before the drag on screen).
+    let moved = before[0]
+        .pixels()
+        .zip(rest[0].pixels())
+        .filter(|(p, q)| (0..3).any(|c| (i32::from(p[c]) - i32::from(q[c])).abs() > 24))
+        .count();
+    assert!(
+        moved * 50 > rest[0].pixels().len(),
+        "the light drag changed {moved} pixels"
+    );
+    for (k, (d, r)) in during.iter().zip(&rest).enumerate() {
+        let n = r.pixels().len();
+        let far = d
+            .pixels()
+            .zip(r.pixels())
+            .filter(|(p, q)| (0..3).any(|c| (i32::from(p[c]) - i32::from(q[c])).abs() > 24))
+            .count();
+        let sum: i64 = d
+            .pixels()
+            .zip(r.pixels())
+            .map(|(p, q)| {
+                (0..3)
+                    .map(|c| (i64::from(p[c]) - i64::from(q[c])).abs())
+                    .sum::<i64>()
+            })
+            .sum();
+        let mean = sum as f64 / (3 * n) as f64;
+        assert!(far * 100 <= n, "pane {k}: {far} of {n} pixels far off");
+        assert!(mean < 1.5, "pane {k}: mean difference {mean:.2} codes");
+    }
+}
+
 #[test]
 fn dragging_the_shadow_sets_the_light_and_undo_restores_it() {
     let mut h = demo_harness();

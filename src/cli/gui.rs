@@ -44,6 +44,10 @@ pub struct GuiArgs {
     /// adapter is a software rasteriser such as lavapipe), wgpu or glow.
     #[arg(long, value_enum, default_value_t = RendererChoice::Auto)]
     pub renderer: RendererChoice,
+    /// Compute the live preview on the CPU at the panes' scale even when the
+    /// window draws with wgpu (which otherwise runs it in a shader).
+    #[arg(long)]
+    pub cpu_preview: bool,
 }
 
 impl GuiArgs {
@@ -61,6 +65,7 @@ impl GuiArgs {
             shadow_tool: false,
             window: [1600.0, 1000.0],
             renderer: RendererChoice::Auto,
+            cpu_preview: false,
         }
     }
 }
@@ -103,6 +108,7 @@ pub fn run(args: &GuiArgs, setup: &StageSetup, _verbose: bool) -> Result<()> {
         recent_path: relight::gui::project::RecentFiles::default_path(),
         autosave_path: relight::gui::autosave::Autosave::default_path(),
         shadow_tool: args.shadow_tool,
+        cpu_preview: args.cpu_preview,
         ..EditorConfig::default()
     };
     if args.bench_drag {

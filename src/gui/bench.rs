@@ -42,6 +42,8 @@ pub struct Row {
     pub shadow_px: usize,
     /// Smallest preview scale of the drag frames (output pixels per display pixel).
     pub preview_scale: f32,
+    /// Whether the drag frames' preview was drawn by the GPU (a shader per pane).
+    pub gpu: bool,
 }
 
 /// The bench's state machine, driven from the app's input hook and frame.
@@ -123,6 +125,7 @@ impl BenchDrag {
                             refine_latency_ms: f64::NAN,
                             shadow_px: 0,
                             preview_scale: 1.0,
+                            gpu: false,
                         });
                         let start = c + Vec2::new(r, 0.0);
                         raw.events.push(egui::Event::PointerMoved(start));
@@ -180,6 +183,7 @@ impl BenchDrag {
                 row.shadow_px = row.shadow_px.max(shadow);
                 if matches!(self.phase, Phase::Dragging(_)) && app.stats.preview_scale > 0.0 {
                     row.preview_scale = row.preview_scale.min(app.stats.preview_scale);
+                    row.gpu |= app.stats.preview_gpu;
                 }
             }
         }
@@ -236,7 +240,7 @@ impl BenchDrag {
         s += "|---|---|---|---|---|---|---|---|\n";
         for r in &self.rows {
             s += &format!(
-                "| {} | {}x{} ({:.2} MP) | {} | {:.2}: {:.1} / {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} ms |\n",
+                "| {} | {}x{} ({:.2} MP) | {} | {}: {:.1} / {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} / {:.1} ms | {:.1} ms |\n",
                 r.scenario,
                 r.crop.0,
                 r.crop.1,
@@ -246,7 +250,11 @@ impl BenchDrag {
                 } else {
                     format!("{:.2} MP", r.shadow_px as f64 / 1e6)
                 },
-                r.preview_scale,
+                if r.gpu {
+                    "GPU".to_owned()
+                } else {
+                    format!("{:.2}", r.preview_scale)
+                },
                 mean(&r.preview_ms),
                 pct(&r.preview_ms, 0.95),
                 pct(&r.preview_ms, 1.0),

@@ -11,6 +11,7 @@ pub mod bench_open;
 pub mod commands;
 pub mod controls;
 pub mod demo;
+pub mod gpu_preview;
 pub mod history;
 pub mod jobs;
 pub mod light_sphere;
@@ -245,7 +246,18 @@ pub fn run_native(
     eframe::run_native(
         "relight",
         options,
-        Box::new(move |_cc| Ok(Box::new(native))),
+        Box::new(move |cc| {
+            let mut native = native;
+            // The wgpu renderer draws the live preview in a shader.
+            let target = cc
+                .wgpu_render_state
+                .as_ref()
+                .map(|rs| gpu_preview::GpuTarget {
+                    format: rs.target_format,
+                });
+            native.app.set_gpu_target(target);
+            Ok(Box::new(native))
+        }),
     )
     .map_err(|e| {
         anyhow::anyhow!("cannot open the editor window ({e}); it needs a display (X11 or Wayland)")

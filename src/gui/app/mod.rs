@@ -32,6 +32,7 @@ use super::autosave::{self, Autosave, AutosaveRecord, Recovery};
 use super::commands::{self, Command};
 use super::controls::{controls_ui, ControlAction, ControlsInfo};
 use super::edit::{AlbedoControls, Edit, LightEdit};
+use super::gpu_preview::{self, GpuFrame, GpuLayer, GpuTarget};
 use super::history::History;
 use super::jobs::{JobKind, JobOutput, Jobs, LoadIntent};
 use super::panes::{grid_rects, rgb_image, Layer, Placement2d, View};
@@ -81,6 +82,9 @@ pub struct EditorConfig {
     pub autosave_path: Option<PathBuf>,
     /// Start with the shadow tool on.
     pub shadow_tool: bool,
+    /// Keep the live preview on the CPU even when the window draws with
+    /// wgpu (`--cpu-preview`; the GPU preview is the default there).
+    pub cpu_preview: bool,
 }
 
 impl Default for EditorConfig {
@@ -99,6 +103,7 @@ impl Default for EditorConfig {
             recent_path: None,
             autosave_path: None,
             shadow_tool: false,
+            cpu_preview: false,
         }
     }
 }
@@ -111,6 +116,9 @@ pub struct Stats {
     /// Output pixels per display pixel of the last live-preview update (1:
     /// display resolution; less while dragging, at the panes' scale).
     pub preview_scale: f32,
+    /// Whether the last live-preview update went to the GPU panes (then
+    /// its time is the shadow's cast and the hand-over, not pixels).
+    pub preview_gpu: bool,
     /// When the newest refined result was shown, and its generation.
     pub refined_shown: Option<(u64, Instant)>,
     /// Time in the re-shader of the last result.
@@ -251,6 +259,10 @@ pub struct EditorApp {
     /// while the light is dragged, and the display region they cover.
     overlays: HashMap<Layer, TextureHandle>,
     overlay_region: Option<Rect>,
+    /// Where the live preview runs in a shader (the wgpu renderer), and
+    /// the frame the panes draw over `overlay_region` instead of `overlays`.
+    gpu_target: Option<GpuTarget>,
+    gpu_frame: Option<Arc<GpuFrame>>,
     /// The display-resolution preview computing off the UI thread, for this edit.
     display_pass: Option<(ShownKey, std::sync::mpsc::Receiver<preview::PreviewOut>)>,
     /// The display region where the layer textures differ from the scene's
@@ -344,6 +356,8 @@ impl EditorApp {
             pane_scale: 1.0,
             overlays: HashMap::new(),
             overlay_region: None,
+            gpu_target: None,
+            gpu_frame: None,
             display_pass: None,
             dirty: None,
             config,
@@ -772,6 +786,13 @@ impl EditorApp {
         // Do not restart the analysis that was just cancelled.
         self.requested_placement = Some(self.edit.placement);
         self.notes.push("cancelled".into());
+    }
+
+    /// Runs the live preview in a shader drawing into `target` (the wgpu
+    /// renderer's format), or on the CPU at the panes' scale (`None`, the default).
+    pub fn set_gpu_target(&mut self, target: Option<GpuTarget>) {
+        self.gpu_target = target.filter(|_| !self.config.cpu_preview);
+        self.gpu_frame = None;
     }
 
     // ----- the frame -----

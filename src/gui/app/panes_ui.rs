@@ -80,11 +80,21 @@ impl EditorApp {
             }
         } else if let Some(t) = self.textures.get(&shown_layer) {
             painter.image(t.id(), at.image_rect(), uv, Color32::WHITE);
-            // A drag frame's pane-scale preview over the layer's region.
-            if let (Some(o), Some(r)) = (self.overlays.get(&shown_layer), self.overlay_region) {
+            // A drag frame's preview over the layer's region: drawn by the
+            // GPU, or the CPU's pane-scale image.
+            if let Some(r) = self.overlay_region {
                 let min = at.to_screen(Vec2::new(r.x as f32, r.y as f32));
                 let size = Vec2::new(r.width as f32, r.height as f32) * at.scale;
-                painter.image(o.id(), ERect::from_min_size(min, size), uv, Color32::WHITE);
+                let screen = ERect::from_min_size(min, size);
+                let gpu = self
+                    .gpu_frame
+                    .as_ref()
+                    .and_then(|f| gpu_layer(shown_layer, f.refined.is_some()).map(|l| (f, l)));
+                if let Some((frame, l)) = gpu {
+                    painter.add(gpu_preview::pane_shape(frame, l, layer as usize, screen));
+                } else if let Some(o) = self.overlays.get(&shown_layer) {
+                    painter.image(o.id(), screen, uv, Color32::WHITE);
+                }
             }
         }
         // Title.
@@ -238,5 +248,18 @@ impl EditorApp {
                 egui::Stroke::new(1.0, colour.gamma_multiply(0.6)),
             );
         }
+    }
+}
+
+/// What the GPU preview draws in a pane of `layer` (`None`: the light does
+/// not change it, or the refined shading is not there yet).
+fn gpu_layer(layer: Layer, has_refined: bool) -> Option<GpuLayer> {
+    match layer {
+        Layer::Composite => Some(GpuLayer::Composite),
+        Layer::Shading => Some(GpuLayer::Shading),
+        Layer::Refined if has_refined => Some(GpuLayer::Shading),
+        Layer::Lambertian => Some(GpuLayer::Lambertian),
+        Layer::Shadow => Some(GpuLayer::Shadow),
+        _ => None,
     }
 }

@@ -56,6 +56,7 @@ impl EditorApp {
     pub(super) fn clear_overlays(&mut self) {
         self.overlays.clear();
         self.overlay_region = None;
+        self.gpu_frame = None;
     }
 
     /// What the live preview would show now, owned (`None`: nothing placed).
@@ -121,6 +122,31 @@ impl EditorApp {
             return;
         }
         let t0 = Instant::now();
+        if let Some(target) = self.gpu_target {
+            // The panes draw the region in a shader; this frame only casts
+            // the shadow (when there is one) and hands the inputs over.
+            let frame = job.gpu_frame(self.pane_scale.clamp(0.05, 1.0), target);
+            self.overlays.clear();
+            self.overlay_region = Some(frame.region);
+            self.gpu_frame = Some(Arc::new(frame));
+            self.shown_full = false;
+            self.display_pass = None;
+            let has_refined = job.refined.is_some();
+            if !live {
+                self.spawn_display_pass(job);
+            }
+            self.stats.preview_gpu = true;
+            self.shown = Some(key);
+            self.stats.preview_times.push(t0.elapsed());
+            if self.stats.preview_times.len() > 10_000 {
+                self.stats.preview_times.drain(..5_000);
+            }
+            if has_refined {
+                self.stats.refined_shown = Some((key.refined_gen, Instant::now()));
+            }
+            return;
+        }
+        self.stats.preview_gpu = false;
         let scale = if self.pane_scale < 0.9 {
             self.pane_scale.max(0.05)
         } else {
@@ -239,19 +265,12 @@ impl PreviewOut {
 }
 
 impl PreviewJob {
-    /// The preview at `scale` output pixels per display pixel (1: display
-    /// resolution), over the crop, the shadow now and the shadow shown.
-    fn run(&self, scale: f32, lut: &SrgbLut) -> PreviewOut {
+    /// The shadow from the same library code as the export, on a grid that
+    /// shrinks with the preview's scale.
+    fn cast_shadow(&self, scale: f32) -> Option<crate::shadow::ShadowLayer> {
         let light = self.key.light;
-        let harmonized = self
-            .albedo
-            .as_ref()
-            .map_or(&self.analysis.intrinsic.albedo, |a| &a.harmonized);
-        let refined = self.refined.as_deref();
-        // The shadow from the same library code as the export, on a grid
-        // that shrinks with the preview's scale.
         let grid = ((PREVIEW_SHADOW_GRID as f32 * scale.max(0.5)) as usize).max(64);
-        let shadow = self.shadow.as_ref().and_then(|g| {
+        self.shadow.as_ref().and_then(|g| {
             shadow::cast(
                 &g.caster,
                 &g.ground,
@@ -261,16 +280,47 @@ impl PreviewJob {
                 self.display,
                 grid,
             )
-        });
+        })
+    }
+
+    /// The display region one update redraws: the crop, the shadow now and
+    /// the shadow the layer textures hold.
+    fn region(&self, shadow: Option<&crate::shadow::ShadowLayer>) -> Rect {
         let mut region = self.analysis.rect;
-        for r in shadow
-            .as_ref()
-            .map(|s| s.extent)
-            .into_iter()
-            .chain(self.old_shadow)
-        {
+        for r in shadow.map(|s| s.extent).into_iter().chain(self.old_shadow) {
             region = union(region, r);
         }
+        region
+    }
+
+    /// The frame the GPU panes draw for this update.
+    fn gpu_frame(&self, scale: f32, target: GpuTarget) -> GpuFrame {
+        let shadow = self.cast_shadow(scale);
+        GpuFrame {
+            region: self.region(shadow.as_ref()),
+            analysis: Arc::clone(&self.analysis),
+            harmonized: self.albedo.clone(),
+            refined: self.refined.clone(),
+            base_composite: Arc::clone(&self.base_composite),
+            base_shading: Arc::clone(&self.base_shading),
+            shadow: shadow.map(Arc::new),
+            light: self.key.light,
+            shading_gain: self.shading_gain,
+            target,
+        }
+    }
+
+    /// The preview at `scale` output pixels per display pixel (1: display
+    /// resolution), over the crop, the shadow now and the shadow shown.
+    fn run(&self, scale: f32, lut: &SrgbLut) -> PreviewOut {
+        let light = self.key.light;
+        let harmonized = self
+            .albedo
+            .as_ref()
+            .map_or(&self.analysis.intrinsic.albedo, |a| &a.harmonized);
+        let refined = self.refined.as_deref();
+        let shadow = self.cast_shadow(scale);
+        let region = self.region(shadow.as_ref());
         let base = render::RegionBase {
             composite: &self.base_composite,
             shading: &self.base_shading,
