@@ -12,7 +12,14 @@ samples are mirrored left-right (normal x negated), so left and right
 lights and surfaces are equally common.
 
 Loss (normals): 1 - cos(angle) plus 0.25 * |1 - |n|| (keeps the raw output
-near unit length, so the ONNX model is usable before normalisation too).
+near unit length, so the ONNX model is usable before normalisation too),
+plus `--grad-weight` x the L1 of the normals' x/y differences against the
+truth's (flat faces must stay flat: a domed face has a gradient where the
+truth has none).
+
+Fine-tuning (`--init-onnx FILE` for normals too, `--obj-every`,
+`--boxy-weight`): starts from an exported model, draws more object steps
+and more boxy scenes (boxes, box stacks, shelves, tables, chairs) for them.
 
 Loss (`--net depth`): scale- and shift-invariant, on the disparity 1 / ray
 distance (larger = closer, DESIGN §1): prediction and truth are each
@@ -24,7 +31,9 @@ kept (the normalisation's scale is positive), so nearer stays larger. With
 starts from the normals network's weights: the geometry it already knows.
 
 Optimiser: AdamW (weight decay 1e-4), gradient-norm clip 1, learning rate
-cosine from --lr to 5% of it over this call's --minutes. Checkpoints to
+cosine from --lr to 5% of it over this call's --minutes of *active* time
+(a step that took over 30 s counts as 30 s, so `kill -STOP` to make room for
+a build does not eat the schedule). Checkpoints to
 training/checkpoints_layers/ (last.pt every 3 minutes and at the end,
 resumed on the next call). No held-out scene is read here: the final
 checkpoint is the model (layers_eval.py measures it afterwards).
@@ -170,20 +179,32 @@ def sample(rng, sc, obj, size, net="normals"):
     return x, t, wt
 
 
-def batch(rng, scenes, obj, n, size, net="normals"):
+BOXY = {"box", "boxes", "shelf", "table", "chair"}  # as layers_eval.py groups them
+
+
+def batch(rng, scenes, obj, n, size, net="normals", p=None):
+    """n samples from scenes drawn with probabilities p (uniform if None)."""
     out = []
     while len(out) < n:
-        s = sample(rng, scenes[int(rng.integers(len(scenes)))], obj, size, net)
+        s = sample(rng, scenes[int(rng.choice(len(scenes), p=p))], obj, size, net)
         if s is not None:
             out.append(s)
     return [torch.stack(c) for c in zip(*out)]
 
 
-def loss_fn(pred, target, wt):
+def loss_fn(pred, target, wt, grad_weight=0.0):
     length = pred.norm(dim=1, keepdim=True)
     cos = (pred * target).sum(1, keepdim=True) / (length + 1e-6)
     l = (1 - cos) + 0.25 * (1 - length).abs()
-    return (l * wt).sum() / wt.sum().clamp(min=1.0)
+    total = (l * wt).sum() / wt.sum().clamp(min=1.0)
+    if grad_weight > 0:
+        d = pred / (length + 1e-6) - target
+        wx = wt[..., :, 1:] * wt[..., :, :-1]
+        wy = wt[..., 1:, :] * wt[..., :-1, :]
+        gx = ((d[..., :, 1:] - d[..., :, :-1]).abs().sum(1, keepdim=True) * wx).sum() / wx.sum().clamp(min=1.0)
+        gy = ((d[..., 1:, :] - d[..., :-1, :]).abs().sum(1, keepdim=True) * wy).sum() / wy.sum().clamp(min=1.0)
+        total = total + grad_weight * (gx + gy)
+    return total
 
 
 def ssi_normalise(x, wt):
@@ -215,8 +236,12 @@ def main():
     ap.add_argument("--net", default="normals", choices=["normals", "depth"])
     ap.add_argument("--data", default=os.path.join(HERE, "data", "layers"))
     ap.add_argument("--ckpt", default=None, help="default training/checkpoints_layers (normals), _depth (depth)")
-    ap.add_argument("--init-onnx", default=os.path.join(HERE, "..", "assets", "models", "normals.onnx"),
-                    help="depth only: start the body from this exported normals net ('' for scratch)")
+    ap.add_argument("--init-onnx", default=None,
+                    help="start from this exported net when there is no checkpoint (depth: default the shipped "
+                         "normals.onnx's body; normals: default scratch; '' for scratch)")
+    ap.add_argument("--obj-every", type=int, default=2, help="1 step in K is a scene batch, the rest object crops")
+    ap.add_argument("--boxy-weight", type=float, default=1.0, help="draw weight of boxy scenes in object batches")
+    ap.add_argument("--grad-weight", type=float, default=0.0, help="normals: weight of the gradient term")
     ap.add_argument("--minutes", type=float, default=50)
     ap.add_argument("--lr", type=float, default=1.5e-3)
     ap.add_argument("--limit", type=int, default=None)
@@ -229,11 +254,16 @@ def main():
     scenes = load_scenes(a.data, a.limit)
     print(f"{len(scenes)} scenes loaded in {time.time() - t_load:.0f}s", flush=True)
     net = NormalsNet() if a.net == "normals" else DepthNet()
-    loss_of = loss_fn if a.net == "normals" else depth_loss
+    if a.init_onnx is None:
+        a.init_onnx = os.path.join(HERE, "..", "assets", "models", "normals.onnx") if a.net == "depth" else ""
+    loss_of = (lambda p, t, w: loss_fn(p, t, w, a.grad_weight)) if a.net == "normals" else depth_loss
+    wts = np.array([a.boxy_weight if sc["kind"] in BOXY else 1.0 for sc in scenes])
+    p_obj = wts / wts.sum()
+    print(f"{sum(sc['kind'] in BOXY for sc in scenes)} boxy scenes, weight {a.boxy_weight}", flush=True)
     opt = torch.optim.AdamW(net.parameters(), lr=a.lr, weight_decay=1e-4)
     step, log = 0, []
     last = os.path.join(a.ckpt, "last.pt")
-    if a.net == "depth" and a.init_onnx and not os.path.exists(last):
+    if a.init_onnx and not os.path.exists(last):
         print(f"body from {a.init_onnx}: {init_from_onnx(net, a.init_onnx)} tensors", flush=True)
     if os.path.exists(last):
         st = torch.load(last, map_location="cpu", weights_only=False)
@@ -243,26 +273,27 @@ def main():
         print(f"resumed at step {step}", flush=True)
     rng = np.random.default_rng([7, step])
     t0, saved, run, first = time.time(), time.time(), [], step
+    active, t_step = 0.0, time.time()
 
     def save():
         torch.save({"model": net.state_dict(), "opt": opt.state_dict(), "step": step, "log": log,
                     "arch": {}, "net": a.net, "scenes": len(scenes)}, last + ".tmp")
         os.replace(last + ".tmp", last)
 
-    while time.time() - t0 < a.minutes * 60:
-        # Cosine from --lr to 5% of it over this call's minutes (like train.py),
-        # after a 100-step warm-up (also after a resume).
-        frac = (time.time() - t0) / (a.minutes * 60)
+    while active < a.minutes * 60:
+        # Cosine from --lr to 5% of it over this call's active minutes (like
+        # train.py), after a 100-step warm-up (also after a resume).
+        frac = active / (a.minutes * 60)
         lr = a.lr * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * min(frac, 1.0))))
         lr *= min(1.0, (step - first + 1) / 100)
         for g in opt.param_groups:
             g["lr"] = lr
-        obj = step % 2 == 1
+        obj = step % a.obj_every != 0
         # Sizes vary per batch, so the net sees objects and scenes at the
         # scales the app feeds (builtin working size 256: objects ~100-170 px).
         if obj:
             side = int(rng.choice([128, 160, 192, 224]))
-            x, t, wt = batch(rng, scenes, obj, max(6, int(12 * (160 / side) ** 2)), (side, side), a.net)
+            x, t, wt = batch(rng, scenes, obj, max(6, int(12 * (160 / side) ** 2)), (side, side), a.net, p_obj)
         else:
             size = [(256, 192), (320, 224), (224, 160)][int(rng.integers(3))]
             x, t, wt = batch(rng, scenes, obj, max(4, int(8 * 256 * 192 / (size[0] * size[1]))), size, a.net)
@@ -273,9 +304,12 @@ def main():
         opt.step()
         run.append(loss.item())
         step += 1
+        now = time.time()
+        active += min(now - t_step, 30.0)
+        t_step = now
         if step % 50 == 0:
-            log.append({"step": step, "loss": float(np.mean(run)), "t": time.time() - t0})
-            print(f"step {step} loss {np.mean(run):.4f} lr {lr:.2e} {time.time() - t0:.0f}s", flush=True)
+            log.append({"step": step, "loss": float(np.mean(run)), "t": active})
+            print(f"step {step} loss {np.mean(run):.4f} lr {lr:.2e} {active:.0f}s active", flush=True)
             run = []
         if time.time() - saved > 180:
             save()
