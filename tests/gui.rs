@@ -233,6 +233,18 @@ fn a_gpu_drag_frame_draws_what_the_cpu_draws_at_rest() {
         h.step();
     }
     h.step();
+    // Still pressed: wait for the shadow cast for the last light (drag
+    // frames show the previous cast until it lands).
+    for _ in 0..400 {
+        h.step();
+        if !h.state().shadow_casting() {
+            h.step();
+            if !h.state().shadow_casting() {
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
     assert!(
         h.state().stats.preview_gpu,
         "the drag frame was not drawn by the GPU"

@@ -263,6 +263,8 @@ pub struct EditorApp {
     /// the frame the panes draw over `overlay_region` instead of `overlays`.
     gpu_target: Option<GpuTarget>,
     gpu_frame: Option<Arc<GpuFrame>>,
+    /// The GPU preview's shadow, cast on the thread pool.
+    shadow_cast: preview::ShadowCast,
     /// The display-resolution preview computing off the UI thread, for this edit.
     display_pass: Option<(ShownKey, std::sync::mpsc::Receiver<preview::PreviewOut>)>,
     /// The display region where the layer textures differ from the scene's
@@ -358,6 +360,7 @@ impl EditorApp {
             overlay_region: None,
             gpu_target: None,
             gpu_frame: None,
+            shadow_cast: preview::ShadowCast::default(),
             display_pass: None,
             dirty: None,
             config,
@@ -375,7 +378,15 @@ impl EditorApp {
             || self.refinement_pending()
             || self.reshade_pending()
             || (self.shown.is_some() && !self.shown_full)
+            || self.shadow_casting()
             || !self.started
+    }
+
+    /// Whether the GPU preview's shadow for a newer light is being cast
+    /// (the panes show the last one until it lands).
+    #[must_use]
+    pub fn shadow_casting(&self) -> bool {
+        self.shadow_cast.casting()
     }
 
     /// Whether the shown analysis is the working-size one and its

@@ -2,6 +2,7 @@
 
 #[allow(clippy::wildcard_imports)]
 use super::*;
+use crate::shadow::ShadowLayer;
 
 impl EditorApp {
     /// Sends the re-shading worker the current edit when it changed.
@@ -108,6 +109,7 @@ impl EditorApp {
                     self.display_pass = None;
                     if current {
                         self.show_display_pass(out);
+                        self.shown = Some(key);
                         return;
                     }
                 }
@@ -123,20 +125,25 @@ impl EditorApp {
         }
         let t0 = Instant::now();
         if let Some(target) = self.gpu_target {
-            // The panes draw the region in a shader; this frame only casts
-            // the shadow (when there is one) and hands the inputs over.
-            let frame = job.gpu_frame(self.pane_scale.clamp(0.05, 1.0), target);
+            // The panes draw the region in a shader; this frame only hands
+            // the inputs over, with the newest shadow cast off this thread
+            // (until the one for this light lands, the last one cast).
+            let (shadow, fresh) = self.gpu_shadow(&job);
+            let frame = job.gpu_frame(shadow, target);
             self.overlays.clear();
             self.overlay_region = Some(frame.region);
             self.gpu_frame = Some(Arc::new(frame));
             self.shown_full = false;
-            self.display_pass = None;
             let has_refined = job.refined.is_some();
-            if !live {
-                self.spawn_display_pass(job);
+            if !self.display_pass.as_ref().is_some_and(|(k, _)| *k == key) {
+                self.display_pass = None;
+                if !live {
+                    self.spawn_display_pass(job);
+                }
             }
             self.stats.preview_gpu = true;
-            self.shown = Some(key);
+            // Drawn again when the shadow for this light lands.
+            self.shown = fresh.then_some(key);
             self.stats.preview_times.push(t0.elapsed());
             if self.stats.preview_times.len() > 10_000 {
                 self.stats.preview_times.drain(..5_000);
@@ -192,6 +199,65 @@ impl EditorApp {
         }
     }
 
+    /// The shadow the GPU panes draw for `job`, and whether it is the one
+    /// for its light: casts run on the thread pool, one at a time, for the
+    /// newest light; until it lands, the last cast for the same object (the
+    /// first for an object is cast here).
+    fn gpu_shadow(&mut self, job: &PreviewJob) -> (Option<Arc<ShadowLayer>>, bool) {
+        let Some(geometry) = job.shadow.clone() else {
+            self.shadow_cast = ShadowCast::default();
+            return (None, true);
+        };
+        let want = ShadowKey {
+            object_id: job.key.object_id,
+            light: job.key.light,
+            settings: job.key.shadow,
+            grid: shadow_grid(self.pane_scale.clamp(0.05, 1.0)),
+        };
+        let cast = &mut self.shadow_cast;
+        if let Some((k, rx)) = &cast.in_flight {
+            match rx.try_recv() {
+                Ok(s) => {
+                    cast.ready = Some((*k, s.map(Arc::new)));
+                    cast.in_flight = None;
+                }
+                Err(std::sync::mpsc::TryRecvError::Empty) => {}
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => cast.in_flight = None,
+            }
+        }
+        match &cast.ready {
+            Some((k, s)) if *k == want => return (s.clone(), true),
+            Some((k, _)) if k.object_id == want.object_id => {}
+            _ => {
+                // Nothing cast for this object yet: cast here once, so the
+                // shadow does not blink out on a drag's first frame.
+                let s = cast_preview_shadow(
+                    &geometry,
+                    &want.light,
+                    want.settings,
+                    job.display,
+                    want.grid,
+                )
+                .map(Arc::new);
+                cast.ready = Some((want, s.clone()));
+                return (s, true);
+            }
+        }
+        if cast.in_flight.is_none() {
+            let (tx, rx) = std::sync::mpsc::channel();
+            let repaint = self.repaint.clone();
+            let display = job.display;
+            cast.in_flight = Some((want, rx));
+            rayon::spawn(move || {
+                let s =
+                    cast_preview_shadow(&geometry, &want.light, want.settings, display, want.grid);
+                let _ = tx.send(s);
+                repaint.request();
+            });
+        }
+        (cast.ready.as_ref().and_then(|(_, s)| s.clone()), false)
+    }
+
     /// Runs `job` at display resolution on the thread pool; the result is
     /// shown by [`Self::update_preview`] if the edit is still the same.
     fn spawn_display_pass(&mut self, job: PreviewJob) {
@@ -221,6 +287,53 @@ impl EditorApp {
         self.clear_overlays();
         self.shown_full = true;
         self.stats.preview_scale = 1.0;
+    }
+}
+
+/// The grid (cells on the long side) of the preview's shadow at `scale`.
+fn shadow_grid(scale: f32) -> usize {
+    ((PREVIEW_SHADOW_GRID as f32 * scale.max(0.5)) as usize).max(64)
+}
+
+/// The object's shadow for `light`, from the same library code as the export.
+fn cast_preview_shadow(
+    g: &crate::pipeline::ShadowGeometry,
+    light: &LightEdit,
+    settings: ShadowSettings,
+    display: (usize, usize),
+    grid: usize,
+) -> Option<ShadowLayer> {
+    shadow::cast(
+        &g.caster,
+        &g.ground,
+        &light.light(),
+        light.colors(),
+        settings,
+        display,
+        grid,
+    )
+}
+
+/// What a preview shadow was cast for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct ShadowKey {
+    object_id: u64,
+    light: LightEdit,
+    settings: ShadowSettings,
+    grid: usize,
+}
+
+/// The GPU preview's shadow casts (off the UI thread): the newest landed
+/// and the one computing.
+#[derive(Default)]
+pub(super) struct ShadowCast {
+    ready: Option<(ShadowKey, Option<Arc<ShadowLayer>>)>,
+    in_flight: Option<(ShadowKey, std::sync::mpsc::Receiver<Option<ShadowLayer>>)>,
+}
+
+impl ShadowCast {
+    pub(super) fn casting(&self) -> bool {
+        self.in_flight.is_some()
     }
 }
 
@@ -267,25 +380,20 @@ impl PreviewOut {
 impl PreviewJob {
     /// The shadow from the same library code as the export, on a grid that
     /// shrinks with the preview's scale.
-    fn cast_shadow(&self, scale: f32) -> Option<crate::shadow::ShadowLayer> {
-        let light = self.key.light;
-        let grid = ((PREVIEW_SHADOW_GRID as f32 * scale.max(0.5)) as usize).max(64);
-        self.shadow.as_ref().and_then(|g| {
-            shadow::cast(
-                &g.caster,
-                &g.ground,
-                &light.light(),
-                light.colors(),
-                self.key.shadow,
-                self.display,
-                grid,
-            )
-        })
+    fn cast_shadow(&self, scale: f32) -> Option<ShadowLayer> {
+        let g = self.shadow.as_deref()?;
+        cast_preview_shadow(
+            g,
+            &self.key.light,
+            self.key.shadow,
+            self.display,
+            shadow_grid(scale),
+        )
     }
 
     /// The display region one update redraws: the crop, the shadow now and
     /// the shadow the layer textures hold.
-    fn region(&self, shadow: Option<&crate::shadow::ShadowLayer>) -> Rect {
+    fn region(&self, shadow: Option<&ShadowLayer>) -> Rect {
         let mut region = self.analysis.rect;
         for r in shadow.map(|s| s.extent).into_iter().chain(self.old_shadow) {
             region = union(region, r);
@@ -293,17 +401,16 @@ impl PreviewJob {
         region
     }
 
-    /// The frame the GPU panes draw for this update.
-    fn gpu_frame(&self, scale: f32, target: GpuTarget) -> GpuFrame {
-        let shadow = self.cast_shadow(scale);
+    /// The frame the GPU panes draw for this update, with `shadow`.
+    fn gpu_frame(&self, shadow: Option<Arc<ShadowLayer>>, target: GpuTarget) -> GpuFrame {
         GpuFrame {
-            region: self.region(shadow.as_ref()),
+            region: self.region(shadow.as_deref()),
             analysis: Arc::clone(&self.analysis),
             harmonized: self.albedo.clone(),
             refined: self.refined.clone(),
             base_composite: Arc::clone(&self.base_composite),
             base_shading: Arc::clone(&self.base_shading),
-            shadow: shadow.map(Arc::new),
+            shadow,
             light: self.key.light,
             shading_gain: self.shading_gain,
             target,
