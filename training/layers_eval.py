@@ -55,6 +55,7 @@ Needs a relight binary ($RELIGHT_BIN, else target/release/relight, else target/d
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import os
 import subprocess
@@ -69,7 +70,11 @@ sys.path.insert(0, HERE)
 from prepare import crop_resample, linear_to_srgb, read_exr, relight_bin, scale_k, srgb_to_linear  # noqa: E402
 
 BOXY = {"box", "boxes", "shelf", "table", "chair"}
-ESTIMATORS = ("classical", "previous", "learned")
+# RELIGHT_EVAL_ESTIMATORS=previous,learned skips the classical runs (a
+# quicker comparison of two networks; the classical figures do not change).
+ESTIMATORS = tuple(os.environ.get("RELIGHT_EVAL_ESTIMATORS", "classical,previous,learned").split(","))
+# Set by --layers-only: the render set's composites are skipped (layers, light only).
+LAYERS_ONLY = False
 
 
 def load_rgb(path):
@@ -253,6 +258,8 @@ def eval_render_scene(bin_, d, tmp, strips):
         row[f"light_{est}"] = float(np.degrees(np.arccos(np.clip(
             l_est @ truth_dir / (np.linalg.norm(l_est) + 1e-9), -1, 1))))
         row[f"light_dir_{est}"] = (l_est / (np.linalg.norm(l_est) + 1e-9)).tolist()
+        if LAYERS_ONLY:
+            continue
         # The true light A in the decomposition's units (prepare.py's k: the
         # app's shading over the true one, outside the object in its crop).
         xl = os.path.join(tmp, f"xl_{est}")
@@ -384,7 +391,11 @@ def main():
     ap.add_argument("--json")
     ap.add_argument("--strips")
     ap.add_argument("--limit", type=int, default=None, help="at most this many scenes per set (a quick check)")
+    ap.add_argument("--layers-only", action="store_true",
+                    help="render set: the layers and the light only, no composites (a quicker check)")
     a = ap.parse_args()
+    global LAYERS_ONLY
+    LAYERS_ONLY = a.layers_only
     bin_ = relight_bin()
     if a.strips:
         os.makedirs(a.strips, exist_ok=True)
@@ -413,6 +424,7 @@ def main():
                 print(f"{os.path.basename(d)}: relight failed: {e}", file=sys.stderr)
                 continue
         rows.append(r)
+        r = collections.defaultdict(lambda: float("nan"), r)  # estimators left out print as nan
         extra = ""
         if set_ == "layers":
             extra = (f"  albedo colour {r['albedo_colour_previous']:5.1f} -> {r['albedo_colour_learned']:5.1f}"
@@ -421,9 +433,10 @@ def main():
                      f"  depth obj {r['depth_obj_previous']:.3f} -> {r['depth_obj_learned']:.3f}"
                      f" crop {r['depth_crop_previous']:.3f} -> {r['depth_crop_learned']:.3f}")
         if set_ == "render":
-            extra = (f" light {r['light_previous']:5.1f} -> {r['light_learned']:5.1f}"
-                     f"  psnr est {r['psnr_est_previous']:5.2f} -> {r['psnr_est_learned']:5.2f}"
-                     f"  true {r['psnr_true_previous']:5.2f} -> {r['psnr_true_learned']:5.2f}")
+            extra = f" light {r['light_previous']:5.1f} -> {r['light_learned']:5.1f}"
+            if not LAYERS_ONLY:
+                extra += (f"  psnr est {r['psnr_est_previous']:5.2f} -> {r['psnr_est_learned']:5.2f}"
+                          f"  true {r['psnr_true_previous']:5.2f} -> {r['psnr_true_learned']:5.2f}")
         print(f"{os.path.basename(d)} {r['kind']:8s} object {r['obj_previous']:5.1f} -> {r['obj_learned']:5.1f}"
               f"  scene {r['scene_previous']:5.1f} -> {r['scene_learned']:5.1f}{extra} (previous -> learned)",
               flush=True)

@@ -26,7 +26,9 @@ use crate::shadow::ShadowLayer;
 
 use super::edit::LightEdit;
 
-/// The wgpu target the preview's pipeline draws into.
+/// The wgpu target the preview's pipeline draws into: the window's
+/// surface format, one sample, no depth buffer (eframe's defaults, which
+/// `run_native` keeps; a multisampled window would need them here too).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GpuTarget {
     pub format: wgpu::TextureFormat,
@@ -142,7 +144,10 @@ impl Uniforms {
             shadow_extent: shadow.map_or([0.0; 4], |s| rect4(s.extent)),
             flags: [
                 cb.layer as u32,
-                u32::from(f.refined.is_some()),
+                // What `sync` uploads: a refined plane of the crop's size.
+                u32::from(f.refined.as_ref().is_some_and(|r| {
+                    (r.width, r.height) == (f.analysis.mask.width, f.analysis.mask.height)
+                })),
                 u32::from(shadow.is_some()),
                 u32::from(f.target.format.is_srgb()),
             ],

@@ -53,12 +53,14 @@ fn vs_main(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
     return vec4<f32>(x * 2.0 - 1.0, 1.0 - y * 2.0, 0.0, 1.0);
 }
 
-// Linear light to its 8-bit sRGB code (0..255, rounded).
+// Linear light to its 8-bit sRGB code (0..255, rounded), through the same
+// 16384 input steps as the CPU's `SrgbLut`.
 fn enc(v: f32) -> f32 {
     var x = clamp(v, 0.0, 1.0);
     if !(x >= 0.0) {
         x = 0.0; // NaN
     }
+    x = floor(x * 16383.0 + 0.5) / 16383.0;
     let s = select(1.055 * pow(x, 1.0 / 2.4) - 0.055, 12.92 * x, x <= 0.0031308);
     return floor(s * 255.0 + 0.5);
 }

@@ -103,6 +103,10 @@ struct NativeApp {
 }
 
 impl eframe::App for NativeApp {
+    fn clear_color(&self, _visuals: &egui::Visuals) -> [f32; 4] {
+        app::CLEAR.to_normalized_gamma_f32()
+    }
+
     fn on_exit(&mut self, _gl: Option<&eframe::glow::Context>) {
         // The session is saved as having ended cleanly: nothing is offered next time.
         self.app.quit();

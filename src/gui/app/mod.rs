@@ -263,14 +263,19 @@ pub struct EditorApp {
     /// the frame the panes draw over `overlay_region` instead of `overlays`.
     gpu_target: Option<GpuTarget>,
     gpu_frame: Option<Arc<GpuFrame>>,
-    /// The GPU preview's shadow, cast on the thread pool.
+    /// The GPU preview's shadow, cast on the thread pool, and whether the
+    /// GPU frame shows an older light's cast (drawn again when it lands).
     shadow_cast: preview::ShadowCast,
+    gpu_shadow_stale: bool,
     /// The display-resolution preview computing off the UI thread, for this edit.
     display_pass: Option<(ShownKey, std::sync::mpsc::Receiver<preview::PreviewOut>)>,
     /// The display region where the layer textures differ from the scene's
     /// images (the object's crops and shadows since the scene was set).
     dirty: Option<Rect>,
 }
+
+/// The window's clear colour, seen between the panes.
+pub const CLEAR: Color32 = Color32::from_gray(16);
 
 fn texture_options() -> TextureOptions {
     TextureOptions {
@@ -361,6 +366,7 @@ impl EditorApp {
             gpu_target: None,
             gpu_frame: None,
             shadow_cast: preview::ShadowCast::default(),
+            gpu_shadow_stale: false,
             display_pass: None,
             dirty: None,
             config,
@@ -379,6 +385,7 @@ impl EditorApp {
             || self.reshade_pending()
             || (self.shown.is_some() && !self.shown_full)
             || self.shadow_casting()
+            || self.gpu_shadow_stale
             || !self.started
     }
 
@@ -1190,8 +1197,12 @@ impl EditorApp {
         self.update_preview(&ctx, live);
         self.stats.part("live preview", t);
         let t = Instant::now();
+        // No fill: the panes cover the central area but for their 2 px
+        // gaps, which show the window's clear colour ([`CLEAR`]); a software
+        // rasteriser (lavapipe, llvmpipe) shades every filled pixel, and
+        // this fill was a million of them a frame.
         let central = egui::CentralPanel::default()
-            .frame(egui::Frame::new().fill(Color32::from_gray(16)))
+            .frame(egui::Frame::new())
             .show(ui, |ui| {
                 self.panes_ui(ui);
                 ui.max_rect()

@@ -98,7 +98,11 @@ impl EditorApp {
     /// (the panes at >= 0.9 of the display resolution) the display pass
     /// runs here directly.
     pub(super) fn update_preview(&mut self, ctx: &egui::Context, live: bool) {
+        // A finished shadow cast is collected every frame, whatever else
+        // happens (an unread one would keep the editor busy).
+        self.shadow_cast.poll(self.placed.as_ref().map(|p| p.id));
         let Some(job) = self.preview_job() else {
+            self.gpu_shadow_stale = false;
             return;
         };
         let key = job.key;
@@ -110,6 +114,7 @@ impl EditorApp {
                     if current {
                         self.show_display_pass(out);
                         self.shown = Some(key);
+                        self.gpu_shadow_stale = false;
                         return;
                     }
                 }
@@ -117,7 +122,10 @@ impl EditorApp {
                 Err(std::sync::mpsc::TryRecvError::Disconnected) => self.display_pass = None,
             }
         }
-        if self.shown == Some(key) {
+        // The GPU frame showed an older light's shadow and the cast for this
+        // one has landed: draw again.
+        let shadow_landed = self.gpu_shadow_stale && !self.shadow_cast.casting();
+        if self.shown == Some(key) && !shadow_landed {
             if !self.shown_full && !live && self.display_pass.is_none() {
                 self.spawn_display_pass(job);
             }
@@ -142,8 +150,9 @@ impl EditorApp {
                 }
             }
             self.stats.preview_gpu = true;
+            self.shown = Some(key);
             // Drawn again when the shadow for this light lands.
-            self.shown = fresh.then_some(key);
+            self.gpu_shadow_stale = !fresh;
             self.stats.preview_times.push(t0.elapsed());
             if self.stats.preview_times.len() > 10_000 {
                 self.stats.preview_times.drain(..5_000);
@@ -215,16 +224,7 @@ impl EditorApp {
             grid: shadow_grid(self.pane_scale.clamp(0.05, 1.0)),
         };
         let cast = &mut self.shadow_cast;
-        if let Some((k, rx)) = &cast.in_flight {
-            match rx.try_recv() {
-                Ok(s) => {
-                    cast.ready = Some((*k, s.map(Arc::new)));
-                    cast.in_flight = None;
-                }
-                Err(std::sync::mpsc::TryRecvError::Empty) => {}
-                Err(std::sync::mpsc::TryRecvError::Disconnected) => cast.in_flight = None,
-            }
-        }
+        cast.poll(Some(want.object_id));
         match &cast.ready {
             Some((k, s)) if *k == want => return (s.clone(), true),
             Some((k, _)) if k.object_id == want.object_id => {}
@@ -334,6 +334,31 @@ pub(super) struct ShadowCast {
 impl ShadowCast {
     pub(super) fn casting(&self) -> bool {
         self.in_flight.is_some()
+    }
+
+    /// Collects a finished cast; one for another object than `object_id`
+    /// (placed since) is dropped, and so is a landed one of another object.
+    fn poll(&mut self, object_id: Option<u64>) {
+        if let Some((k, rx)) = &self.in_flight {
+            match rx.try_recv() {
+                Ok(s) => {
+                    let k = *k;
+                    self.in_flight = None;
+                    if Some(k.object_id) == object_id {
+                        self.ready = Some((k, s.map(Arc::new)));
+                    }
+                }
+                Err(std::sync::mpsc::TryRecvError::Empty) => {}
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => self.in_flight = None,
+            }
+        }
+        if self
+            .ready
+            .as_ref()
+            .is_some_and(|(k, _)| Some(k.object_id) != object_id)
+        {
+            self.ready = None;
+        }
     }
 }
 
