@@ -181,25 +181,16 @@ fn a_light_drag_previews_at_pane_scale_and_redraws_at_rest() {
     assert!(off * 50 <= n, "{off} of {n} pixels far off during the drag");
 }
 
-/// With a wgpu target the drag frames are drawn by the preview shader
-/// (`gui::gpu_preview`): the composite and shading panes during a drag show
-/// what the CPU's display-resolution pass shows at rest for the same light,
-/// shadow included, within a few codes (the panes sample the layer
-/// textures with linear filtering; the shader takes the nearest display
-/// pixel), and the rest frame replaces the GPU drawing.
-#[test]
-fn a_gpu_drag_frame_draws_what_the_cpu_draws_at_rest() {
+/// An editor whose live preview runs in the shader (`gui::gpu_preview`), on
+/// a kittest harness with its own wgpu render state, analysed and settled
+/// (Lambertian only: the refined shading would land at its own time).
+fn gpu_harness(cfg: EditorConfig) -> Harness<'static, EditorApp> {
     let rs = egui_kittest::wgpu::create_render_state(
         egui_kittest::wgpu::default_wgpu_setup(),
         eframe::egui_wgpu::RendererOptions::PREDICTABLE,
     );
     let target = relight::gui::gpu_preview::GpuTarget {
         format: rs.target_format,
-    };
-    let cfg = EditorConfig {
-        demo_size: (900, 600),
-        display_max: 900,
-        ..config()
     };
     let mut app = EditorApp::new(cfg);
     app.set_gpu_target(Some(target));
@@ -210,15 +201,13 @@ fn a_gpu_drag_frame_draws_what_the_cpu_draws_at_rest() {
     h.state_mut().edit.reshading = false;
     settle(&mut h);
     assert!(h.state().is_ready(), "{:?}", h.state().errors());
-    let panes = [
-        h.get_by_label("Composite pane").rect(),
-        h.get_by_label("Shading pane").rect(),
-    ];
-    let shots = |h: &mut Harness<'static, EditorApp>| {
-        let img = h.render().unwrap();
-        panes.map(|p| crop(&img, p, 1.0))
-    };
-    let before = shots(&mut h);
+    h
+}
+
+/// Presses on the light sphere and drags across it, not released, until
+/// the shadow cast for the last light has landed (drag frames show the
+/// previous cast until then).
+fn hold_light_drag(h: &mut Harness<'static, EditorApp>) -> Pos2 {
     let rect = h.get_by_label(SPHERE).rect();
     let (from, to) = (
         rect.center() + Vec2::new(0.3 * rect.width(), 0.1 * rect.height()),
@@ -233,8 +222,6 @@ fn a_gpu_drag_frame_draws_what_the_cpu_draws_at_rest() {
         h.step();
     }
     h.step();
-    // Still pressed: wait for the shadow cast for the last light (drag
-    // frames show the previous cast until it lands).
     for _ in 0..400 {
         h.step();
         if !h.state().shadow_casting() {
@@ -249,6 +236,46 @@ fn a_gpu_drag_frame_draws_what_the_cpu_draws_at_rest() {
         h.state().stats.preview_gpu,
         "the drag frame was not drawn by the GPU"
     );
+    to
+}
+
+/// Per pane: (pixels more than `tol` codes off, mean difference in codes).
+fn pixel_difference(a: &image::RgbaImage, b: &image::RgbaImage, tol: i32) -> (usize, f64) {
+    let mut far = 0;
+    let mut sum = 0i64;
+    for (p, q) in a.pixels().zip(b.pixels()) {
+        let d: Vec<i32> = (0..3)
+            .map(|c| (i32::from(p[c]) - i32::from(q[c])).abs())
+            .collect();
+        far += usize::from(d.iter().any(|&v| v > tol));
+        sum += d.iter().map(|&v| i64::from(v)).sum::<i64>();
+    }
+    (far, sum as f64 / (3 * a.pixels().len().max(1)) as f64)
+}
+
+/// With a wgpu target the drag frames are drawn by the preview shader
+/// (`gui::gpu_preview`): the composite and shading panes during a drag show
+/// what the CPU's display-resolution pass shows at rest for the same light,
+/// shadow included, within a few codes (the panes sample the layer
+/// textures with linear filtering; the shader takes the nearest display
+/// pixel), and the rest frame replaces the GPU drawing.
+#[test]
+fn a_gpu_drag_frame_draws_what_the_cpu_draws_at_rest() {
+    let mut h = gpu_harness(EditorConfig {
+        demo_size: (900, 600),
+        display_max: 900,
+        ..config()
+    });
+    let panes = [
+        h.get_by_label("Composite pane").rect(),
+        h.get_by_label("Shading pane").rect(),
+    ];
+    let shots = |h: &mut Harness<'static, EditorApp>| {
+        let img = h.render().unwrap();
+        panes.map(|p| crop(&img, p, 1.0))
+    };
+    let before = shots(&mut h);
+    let to = hold_light_drag(&mut h);
     let during = shots(&mut h);
     h.drop_at(to);
     h.step();
@@ -256,35 +283,46 @@ fn a_gpu_drag_frame_draws_what_the_cpu_draws_at_rest() {
     let rest = shots(&mut h);
     // The drag changed the picture (a GPU pass that drew nothing would
     // leave the frame before the drag on screen).
-    let moved = before[0]
-        .pixels()
-        .zip(rest[0].pixels())
-        .filter(|(p, q)| (0..3).any(|c| (i32::from(p[c]) - i32::from(q[c])).abs() > 24))
-        .count();
+    let (moved, _) = pixel_difference(&before[0], &rest[0], 24);
     assert!(
         moved * 50 > rest[0].pixels().len(),
         "the light drag changed {moved} pixels"
     );
     for (k, (d, r)) in during.iter().zip(&rest).enumerate() {
         let n = r.pixels().len();
-        let far = d
-            .pixels()
-            .zip(r.pixels())
-            .filter(|(p, q)| (0..3).any(|c| (i32::from(p[c]) - i32::from(q[c])).abs() > 24))
-            .count();
-        let sum: i64 = d
-            .pixels()
-            .zip(r.pixels())
-            .map(|(p, q)| {
-                (0..3)
-                    .map(|c| (i64::from(p[c]) - i64::from(q[c])).abs())
-                    .sum::<i64>()
-            })
-            .sum();
-        let mean = sum as f64 / (3 * n) as f64;
+        let (far, mean) = pixel_difference(d, r, 24);
         assert!(far * 100 <= n, "pane {k}: {far} of {n} pixels far off");
         assert!(mean < 1.5, "pane {k}: mean difference {mean:.2} codes");
     }
+}
+
+/// Zoomed in (a maximised pane shows each display pixel over several screen
+/// pixels, the layer texture magnified with nearest sampling), the shader's
+/// drag frame and the CPU's rest frame sample the same display pixels:
+/// they agree within one code nearly everywhere, shadow included (on
+/// lavapipe: every pixel identical).
+#[test]
+fn zoomed_in_the_gpu_preview_matches_the_cpu_within_a_code() {
+    let mut h = gpu_harness(config());
+    h.key_press(Key::Num1);
+    settle(&mut h);
+    let pane = h.get_by_label("Composite pane").rect();
+    let shot = |h: &mut Harness<'static, EditorApp>| crop(&h.render().unwrap(), pane, 1.0);
+    let before = shot(&mut h);
+    let to = hold_light_drag(&mut h);
+    let during = shot(&mut h);
+    h.drop_at(to);
+    h.step();
+    settle(&mut h);
+    let rest = shot(&mut h);
+    let n = rest.pixels().len();
+    let (moved, _) = pixel_difference(&before, &rest, 24);
+    assert!(moved * 50 > n, "the light drag changed {moved} pixels");
+    // Texel boundaries that fall on a screen pixel's centre, and another
+    // GPU's `pow`, may round either way: allow a thin fraction.
+    let (off, mean) = pixel_difference(&during, &rest, 1);
+    assert!(off * 1000 <= n, "{off} of {n} pixels more than a code off");
+    assert!(mean < 0.1, "mean difference {mean:.3} codes");
 }
 
 #[test]
