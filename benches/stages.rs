@@ -232,6 +232,35 @@ fn editor_preview(c: &mut Criterion) {
     g.finish();
 }
 
+/// The editor's quick first pass: an object analysed at the working size
+/// (256 px) resized back to its 1 MP display crop
+/// ([`relight::pipeline::ObjectAnalysis::upsampled`]), the "resize to the
+/// crop" stage of `--bench-open`'s job table.
+fn upsample_analysis(c: &mut Criterion) {
+    let (w, h) = (1224, 816);
+    let (img, mask) = scene(w, h);
+    let rect = Rect {
+        x: 0,
+        y: 0,
+        width: w,
+        height: h,
+    };
+    let crop = ObjectCrop {
+        rect,
+        image: img,
+        mask,
+    };
+    let quick =
+        relight::pipeline::analyse_object(&Stages::default(), crop.shrunk(256), no_progress)
+            .unwrap_or_else(|e| panic!("{e}"));
+    let mut g = c.benchmark_group("editor");
+    g.sample_size(20);
+    g.bench_function("working-size analysis resized to a 1 MP crop", |b| {
+        b.iter(|| black_box(quick.clone().upsampled(crop.clone())))
+    });
+    g.finish();
+}
+
 #[cfg(feature = "gui")]
 criterion_group!(
     benches,
@@ -239,8 +268,16 @@ criterion_group!(
     light_fit,
     end_to_end,
     shadow_cast,
-    editor_preview
+    editor_preview,
+    upsample_analysis
 );
 #[cfg(not(feature = "gui"))]
-criterion_group!(benches, stages_at_1mp, light_fit, end_to_end, shadow_cast);
+criterion_group!(
+    benches,
+    stages_at_1mp,
+    light_fit,
+    end_to_end,
+    shadow_cast,
+    upsample_analysis
+);
 criterion_main!(benches);

@@ -5,6 +5,7 @@ use fast_image_resize::images::{Image as FirImage, ImageRef};
 use fast_image_resize::{FilterType, PixelType, ResizeAlg, ResizeOptions, Resizer};
 
 use glam::Vec3;
+use rayon::prelude::*;
 
 use crate::buffer::{Image, Normals, Plane, Rgb};
 
@@ -22,15 +23,28 @@ pub fn fit_within(width: usize, height: usize, max_side: usize) -> (usize, usize
     )
 }
 
-fn resize_bytes(src: &[u8], sw: usize, sh: usize, dw: usize, dh: usize, pt: PixelType) -> Vec<u8> {
+/// Resizes `src` (`sw x sh` pixels of `pt`) into `dst` (`dw x dh`), in
+/// place: the typed images below hand their own buffers over, so the
+/// result is not copied again (at 1 MP, six resizes of the editor's quick
+/// pass were a third allocation and copying). A size mismatch leaves `dst`
+/// untouched rather than panic.
+fn resize_into(
+    src: &[u8],
+    sw: usize,
+    sh: usize,
+    dst: &mut [u8],
+    dw: usize,
+    dh: usize,
+    pt: PixelType,
+) {
     let options = ResizeOptions::new().resize_alg(ResizeAlg::Convolution(FilterType::Bilinear));
-    let mut dst = FirImage::new(dw as u32, dh as u32, pt);
-    // Both buffers come from f32 slices of the right length, so these cannot fail;
-    // a failure would leave `dst` zeroed rather than panic.
-    if let Ok(src) = ImageRef::new(sw as u32, sh as u32, src, pt) {
-        let _ = Resizer::new().resize(&src, &mut dst, &options);
-    }
-    dst.into_vec()
+    let (Ok(src), Ok(mut dst)) = (
+        ImageRef::new(sw as u32, sh as u32, src, pt),
+        FirImage::from_slice_u8(dw as u32, dh as u32, dst, pt),
+    ) else {
+        return;
+    };
+    let _ = Resizer::new().resize(&src, &mut dst, &options);
 }
 
 /// RGBA8 pixels (row-major, `sw x sh`) resized to `dw x dh`, for display
@@ -40,8 +54,17 @@ pub fn resize_rgba8(src: &[[u8; 4]], sw: usize, sh: usize, dw: usize, dh: usize)
     if (sw, sh) == (dw, dh) || src.len() != sw * sh {
         return src.to_vec();
     }
-    let bytes = resize_bytes(bytemuck::cast_slice(src), sw, sh, dw, dh, PixelType::U8x4);
-    bytemuck::cast_slice(&bytes).to_vec()
+    let mut dst = vec![[0u8; 4]; dw * dh];
+    resize_into(
+        bytemuck::cast_slice(src),
+        sw,
+        sh,
+        bytemuck::cast_slice_mut(&mut dst),
+        dw,
+        dh,
+        PixelType::U8x4,
+    );
+    dst
 }
 
 /// `plane` resized to `width x height`.
@@ -50,10 +73,12 @@ pub fn resize_plane(plane: &Plane, width: usize, height: usize) -> Plane {
     if (plane.width, plane.height) == (width, height) {
         return plane.clone();
     }
-    let bytes = resize_bytes(
+    let mut data = vec![0.0f32; width * height];
+    resize_into(
         bytemuck::cast_slice(&plane.data),
         plane.width,
         plane.height,
+        bytemuck::cast_slice_mut(&mut data),
         width,
         height,
         PixelType::F32,
@@ -61,7 +86,7 @@ pub fn resize_plane(plane: &Plane, width: usize, height: usize) -> Plane {
     Image {
         width,
         height,
-        data: bytemuck::pod_collect_to_vec(&bytes),
+        data,
     }
 }
 
@@ -71,10 +96,12 @@ pub fn resize_rgb(rgb: &Rgb, width: usize, height: usize) -> Rgb {
     if (rgb.width, rgb.height) == (width, height) {
         return rgb.clone();
     }
-    let bytes = resize_bytes(
+    let mut data = vec![[0.0f32; 3]; width * height];
+    resize_into(
         bytemuck::cast_slice(&rgb.data),
         rgb.width,
         rgb.height,
+        bytemuck::cast_slice_mut(&mut data),
         width,
         height,
         PixelType::F32x3,
@@ -82,7 +109,7 @@ pub fn resize_rgb(rgb: &Rgb, width: usize, height: usize) -> Rgb {
     Image {
         width,
         height,
-        data: bytemuck::pod_collect_to_vec(&bytes),
+        data,
     }
 }
 
@@ -94,7 +121,16 @@ pub fn resize_normals(n: &Normals, width: usize, height: usize) -> Normals {
         return n.clone();
     }
     let rgb = n.map(|v| [v.x, v.y, v.z]);
-    resize_rgb(&rgb, width, height).map(|p| Vec3::from_array(p).normalize_or(Vec3::Z))
+    let data = resize_rgb(&rgb, width, height)
+        .data
+        .par_iter()
+        .map(|&p| Vec3::from_array(p).normalize_or(Vec3::Z))
+        .collect();
+    Image {
+        width,
+        height,
+        data,
+    }
 }
 
 /// Bilinear sample of `plane` at continuous pixel-centre coordinates `(x, y)`

@@ -53,6 +53,7 @@ pub const PLACE_STAGES: &[&str] = &[
     "decomposition",
     "normals",
     "depth",
+    "resize to the crop",
     "light and shadow",
     "layers",
 ];
@@ -379,19 +380,22 @@ pub fn analyse_placed(
     let (analysis, full_resolution) = match working {
         Some(max) if crop.image.width.max(crop.image.height) > max => {
             let small = crop.shrunk(max);
-            (
-                analyse_object(stages, small, progress)?.upsampled(crop),
-                false,
-            )
+            let quick = analyse_object(stages, small, progress)?;
+            jc.stage(4)?;
+            (quick.upsampled(crop), false)
         }
-        _ => (analyse_object(stages, crop, progress)?, true),
+        _ => {
+            let full = analyse_object(stages, crop, progress)?;
+            jc.stage(4)?;
+            (full, true)
+        }
     };
-    jc.stage(4)?;
+    jc.stage(5)?;
     let estimate = analysis.matched_light(&scene.analysis.light);
     let display_size = (scene.display.width(), scene.display.height());
     let shadow =
         shadow_geometry(&scene.analysis.normals, display_size, &analysis, false).map(Arc::new);
-    jc.stage(5)?;
+    jc.stage(6)?;
     let surround = analysis.mask.map(|a| if a <= 0.0 { 1.0 } else { 0.0 });
     let gain = shading_gain(&analysis.intrinsic.shading, Some(&surround));
     let lut = SrgbLut::default();

@@ -2,6 +2,8 @@
 //! layers. Done once per input (and per placement in the editor); every
 //! relight after it reuses the result.
 
+use rayon::prelude::*;
+
 use crate::buffer::{bounding_box, Normals, Plane, Rect, Rgb};
 use crate::error::{Error, Result};
 use crate::intrinsic::Intrinsic;
@@ -233,22 +235,17 @@ impl ObjectAnalysis {
         // Dark pixels keep the resized albedo rather than amplifying noise.
         const EPS: f32 = 1e-3;
         let coarse = resize_rgb(&self.image, w, h);
-        let albedo = resize_rgb(&self.intrinsic.albedo, w, h);
-        let data = albedo
+        let mut albedo = resize_rgb(&self.intrinsic.albedo, w, h);
+        albedo
             .data
-            .iter()
+            .par_iter_mut()
             .zip(&crop.image.data)
             .zip(&coarse.data)
-            .map(|((a, fine), c)| {
-                [0, 1, 2].map(|k| (a[k] * (fine[k] + EPS) / (c[k] + EPS)).clamp(0.0, 1.0))
-            })
-            .collect();
+            .for_each(|((a, fine), c)| {
+                *a = [0, 1, 2].map(|k| (a[k] * (fine[k] + EPS) / (c[k] + EPS)).clamp(0.0, 1.0));
+            });
         let intrinsic = Intrinsic {
-            albedo: Rgb {
-                width: w,
-                height: h,
-                data,
-            },
+            albedo,
             shading: resize_plane(&self.intrinsic.shading, w, h),
             tint: self.intrinsic.tint.as_ref().map(|t| resize_rgb(t, w, h)),
         };
