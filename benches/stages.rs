@@ -45,6 +45,22 @@ fn scene(w: usize, h: usize) -> (Rgb, Plane) {
     (img, mask)
 }
 
+/// The test image at 1224x816 (1 MP) as an object crop covering the whole frame.
+fn crop_1mp() -> ObjectCrop {
+    let (w, h) = (1224, 816);
+    let (image, mask) = scene(w, h);
+    ObjectCrop {
+        rect: Rect {
+            x: 0,
+            y: 0,
+            width: w,
+            height: h,
+        },
+        image,
+        mask,
+    }
+}
+
 fn stages_at_1mp(c: &mut Criterion) {
     let (w, h) = (1224, 816); // 1.0 MP
     let (img, mask) = scene(w, h);
@@ -203,24 +219,8 @@ fn shadow_cast(c: &mut Criterion) {
 fn editor_preview(c: &mut Criterion) {
     use relight::gui::edit::LightEdit;
     use relight::gui::render::{preview, SrgbLut};
-    let (w, h) = (1224, 816);
-    let (img, mask) = scene(w, h);
-    let rect = Rect {
-        x: 0,
-        y: 0,
-        width: w,
-        height: h,
-    };
-    let object = relight::pipeline::analyse_object(
-        &Stages::default(),
-        ObjectCrop {
-            rect,
-            image: img,
-            mask,
-        },
-        no_progress,
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
+    let object = relight::pipeline::analyse_object(&Stages::default(), crop_1mp(), no_progress)
+        .unwrap_or_else(|e| panic!("{e}"));
     let light = LightEdit::from_light(&Light::new(Vec3::new(0.4, 0.5, 0.77), 1.0, 0.3));
     let lut = SrgbLut::default();
     let albedo = object.intrinsic.albedo.clone();
@@ -237,19 +237,7 @@ fn editor_preview(c: &mut Criterion) {
 /// ([`relight::pipeline::ObjectAnalysis::upsampled`]), the "resize to the
 /// crop" stage of `--bench-open`'s job table.
 fn upsample_analysis(c: &mut Criterion) {
-    let (w, h) = (1224, 816);
-    let (img, mask) = scene(w, h);
-    let rect = Rect {
-        x: 0,
-        y: 0,
-        width: w,
-        height: h,
-    };
-    let crop = ObjectCrop {
-        rect,
-        image: img,
-        mask,
-    };
+    let crop = crop_1mp();
     let quick =
         relight::pipeline::analyse_object(&Stages::default(), crop.shrunk(256), no_progress)
             .unwrap_or_else(|e| panic!("{e}"));

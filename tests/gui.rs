@@ -139,16 +139,7 @@ fn a_light_drag_previews_at_pane_scale_and_redraws_at_rest() {
         rect.center() + Vec2::new(0.3 * rect.width(), 0.0),
         rect.center() + Vec2::new(-0.3 * rect.width(), -0.2 * rect.height()),
     );
-    // Press and move, not released.
-    h.hover_at(from);
-    h.step();
-    h.drag_at(from);
-    h.step();
-    for i in 1..=4 {
-        h.hover_at(from + (to - from) * (i as f32 / 4.0));
-        h.step();
-    }
-    h.step();
+    press_and_move(&mut h, from, to);
     let scale = h.state().stats.preview_scale;
     assert!(scale > 0.1 && scale < 0.9, "drag frames at scale {scale}");
     let during = shot(&mut h);
@@ -204,15 +195,8 @@ fn gpu_harness(cfg: EditorConfig) -> Harness<'static, EditorApp> {
     h
 }
 
-/// Presses on the light sphere and drags across it, not released, until
-/// the shadow cast for the last light has landed (drag frames show the
-/// previous cast until then).
-fn hold_light_drag(h: &mut Harness<'static, EditorApp>) -> Pos2 {
-    let rect = h.get_by_label(SPHERE).rect();
-    let (from, to) = (
-        rect.center() + Vec2::new(0.3 * rect.width(), 0.1 * rect.height()),
-        rect.center() + Vec2::new(-0.35 * rect.width(), -0.1 * rect.height()),
-    );
+/// Presses at `from` and moves in four steps to `to`, not released.
+fn press_and_move(h: &mut Harness<'static, EditorApp>, from: Pos2, to: Pos2) {
     h.hover_at(from);
     h.step();
     h.drag_at(from);
@@ -222,6 +206,18 @@ fn hold_light_drag(h: &mut Harness<'static, EditorApp>) -> Pos2 {
         h.step();
     }
     h.step();
+}
+
+/// Presses on the light sphere and drags across it, not released, until
+/// the shadow cast for the last light has landed (drag frames show the
+/// previous cast until then).
+fn hold_light_drag(h: &mut Harness<'static, EditorApp>) -> Pos2 {
+    let rect = h.get_by_label(SPHERE).rect();
+    let (from, to) = (
+        rect.center() + Vec2::new(0.3 * rect.width(), 0.1 * rect.height()),
+        rect.center() + Vec2::new(-0.35 * rect.width(), -0.1 * rect.height()),
+    );
+    press_and_move(h, from, to);
     for _ in 0..400 {
         h.step();
         if !h.state().shadow_casting() {

@@ -175,6 +175,11 @@ fn same<T>(a: Option<&Arc<T>>, b: Option<&Arc<T>>) -> bool {
     }
 }
 
+/// Whether an optional input was uploaded (the outer `Some`) and is `now`.
+fn current<T>(uploaded: &Option<Option<Arc<T>>>, now: Option<&Arc<T>>) -> bool {
+    uploaded.as_ref().is_some_and(|u| same(u.as_ref(), now))
+}
+
 /// The pipeline, the textures of the current object and one uniform buffer
 /// per pane slot, kept in egui_wgpu's callback resources.
 struct Resources {
@@ -304,12 +309,7 @@ impl Resources {
             self.put(device, queue, TINT, (w, h), Texels::Rgba32(&tint));
             self.uploaded.analysis = Some(Arc::clone(a));
         }
-        let harmonized_same = self
-            .uploaded
-            .harmonized
-            .as_ref()
-            .is_some_and(|h| same(h.as_ref(), f.harmonized.as_ref()));
-        if new_object || !harmonized_same {
+        if new_object || !current(&self.uploaded.harmonized, f.harmonized.as_ref()) {
             let alb = f
                 .harmonized
                 .as_ref()
@@ -323,12 +323,7 @@ impl Resources {
             self.put(device, queue, ALB, (w, h), Texels::Rgba32(&texels));
             self.uploaded.harmonized = Some(f.harmonized.clone());
         }
-        let refined_same = self
-            .uploaded
-            .refined
-            .as_ref()
-            .is_some_and(|r| same(r.as_ref(), f.refined.as_ref()));
-        if !refined_same {
+        if !current(&self.uploaded.refined, f.refined.as_ref()) {
             match &f.refined {
                 Some(r) if r.width == w && r.height == h => {
                     self.put(device, queue, REF, (w, h), Texels::R32(&r.data));
@@ -357,12 +352,7 @@ impl Resources {
             );
             self.uploaded.base = Some((Arc::clone(c), Arc::clone(s)));
         }
-        let shadow_same = self
-            .uploaded
-            .shadow
-            .as_ref()
-            .is_some_and(|s| same(s.as_ref(), f.shadow.as_ref()));
-        if !shadow_same {
+        if !current(&self.uploaded.shadow, f.shadow.as_ref()) {
             match &f.shadow {
                 Some(s) => {
                     let texels: Vec<[f32; 4]> = s

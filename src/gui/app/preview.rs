@@ -150,16 +150,9 @@ impl EditorApp {
                 }
             }
             self.stats.preview_gpu = true;
-            self.shown = Some(key);
             // Drawn again when the shadow for this light lands.
             self.gpu_shadow_stale = !fresh;
-            self.stats.preview_times.push(t0.elapsed());
-            if self.stats.preview_times.len() > 10_000 {
-                self.stats.preview_times.drain(..5_000);
-            }
-            if has_refined {
-                self.stats.refined_shown = Some((key.refined_gen, Instant::now()));
-            }
+            self.shown_update(key, t0, has_refined);
             return;
         }
         self.stats.preview_gpu = false;
@@ -198,6 +191,11 @@ impl EditorApp {
             self.display_pass = None;
             self.show_display_pass(out);
         }
+        self.shown_update(key, t0, has_refined);
+    }
+
+    /// Marks `key` as shown by an update that began at `t0`, and keeps its timings.
+    fn shown_update(&mut self, key: ShownKey, t0: Instant, has_refined: bool) {
         self.shown = Some(key);
         self.stats.preview_times.push(t0.elapsed());
         if self.stats.preview_times.len() > 10_000 {
