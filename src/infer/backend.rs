@@ -2,9 +2,10 @@
 //!
 //! ONNX Runtime is used when its shared library can be found (~4x faster
 //! on the shipped re-shader); otherwise the same models run on the
-//! pure-Rust tract backend: `ort-tract` is bound as `ort`'s API (so `ort`
-//! calls stay valid), and models are run by tract directly with a plan per
-//! input shape ([`super::tract`], ~4x faster than through `ort-tract`).
+//! pure-Rust tract backend, which runs them directly with a plan per input
+//! shape ([`super::tract`]; ~4x faster than through `ort-tract`, the tract
+//! implementation of `ort`'s API, which relight no longer links). With tract
+//! no `ort` API is ever called, so no ONNX Runtime library is looked up.
 //! `ort` is built with `load-dynamic` and without `download-binaries`, so
 //! nothing is ever fetched, and the library is only ever loaded through
 //! [`ort::init_from`] with an explicit path: `ort`'s
@@ -93,7 +94,7 @@ pub enum BackendKind {
 pub struct BackendInfo {
     /// The backend.
     pub kind: BackendKind,
-    /// Its version (`1.32.0` for ONNX Runtime, `0.5.0+0.23` for ort-tract).
+    /// Its version (`1.32.0` for ONNX Runtime, `0.23` for tract).
     pub version: String,
     /// The ONNX Runtime library file, `None` for tract.
     pub library: Option<PathBuf>,
@@ -124,7 +125,8 @@ impl BackendInfo {
 
 struct Active {
     info: BackendInfo,
-    env: Environment,
+    /// ONNX Runtime's environment; `None` for tract, which needs none.
+    env: Option<Environment>,
 }
 
 static ACTIVE: OnceLock<std::result::Result<Active, String>> = OnceLock::new();
@@ -146,12 +148,12 @@ pub fn active() -> Option<&'static BackendInfo> {
     ACTIVE.get().and_then(|a| a.as_ref().ok()).map(|a| &a.info)
 }
 
-/// The `ort` environment of the running backend, starting the default
-/// (`auto`) backend if none runs yet.
-pub(crate) fn environment() -> Result<&'static Environment> {
+/// The running backend's kind and, for ONNX Runtime, its `ort`
+/// environment, starting the default (`auto`) backend if none runs yet.
+pub(crate) fn started() -> Result<(BackendKind, Option<&'static Environment>)> {
     let active = ACTIVE.get_or_init(|| start(BackendChoice::Auto, None));
     match active {
-        Ok(a) => Ok(&a.env),
+        Ok(a) => Ok((a.info.kind, a.env.as_ref())),
         Err(e) => Err(Error::Backend(e.clone())),
     }
 }
@@ -211,7 +213,7 @@ fn start(choice: BackendChoice, library: Option<&Path>) -> std::result::Result<A
                             execution_provider: super::ep::requested_label(),
                             notes,
                         },
-                        env,
+                        env: Some(env),
                     });
                 }
                 Err(e) => notes.push(format!("{e}")),
@@ -235,33 +237,21 @@ fn start(choice: BackendChoice, library: Option<&Path>) -> std::result::Result<A
         }
         notes.push("ONNX Runtime not found: using tract".into());
     }
-    if !ort::set_api(ort_tract::api()) {
-        return Err("another ort backend was already bound in this process".into());
-    }
-    let env = ort::init()
-        .with_name("relight")
-        .build()
-        .map_err(|e| format!("tract did not start: {e}"))?;
     Ok(Active {
         info: BackendInfo {
             kind: BackendKind::Tract,
-            version: tract_version(),
+            version: TRACT_VERSION.into(),
             library: None,
             execution_provider: "CPU".into(),
             notes,
         },
-        env,
+        env: None,
     })
 }
 
-/// The ort-tract version, from its build-info string (`backend=ort-tract, version=...`).
-fn tract_version() -> String {
-    let info = ort::info();
-    info.split("version=")
-        .nth(1)
-        .map(|v| v.trim().trim_end_matches(',').to_string())
-        .unwrap_or_else(|| "unknown".into())
-}
+/// The tract release relight is built with (the `tract-onnx` requirement in
+/// Cargo.toml; a test keeps the two in step).
+pub const TRACT_VERSION: &str = "0.23";
 
 /// ONNX Runtime's version: from its build-info string (`git-branch=rel-1.32.0`)
 /// or else from the library's file name (`libonnxruntime.so.1.32.0`).
@@ -481,6 +471,19 @@ mod tests {
         );
         assert_eq!("tract".parse::<BackendChoice>(), Ok(BackendChoice::Tract));
         assert!("cuda".parse::<BackendChoice>().is_err());
+    }
+
+    #[test]
+    fn tract_version_matches_the_manifest() {
+        let manifest = include_str!("../../Cargo.toml");
+        let line = manifest
+            .lines()
+            .find(|l| l.starts_with("tract-onnx"))
+            .unwrap_or_default();
+        assert!(
+            line.contains(&format!("version = \"{TRACT_VERSION}\"")),
+            "Cargo.toml's tract-onnx line `{line}` does not ask for tract {TRACT_VERSION}"
+        );
     }
 
     #[test]

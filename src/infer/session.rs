@@ -133,15 +133,14 @@ impl Model {
     /// Loads a model from memory (e.g. an embedded built-in); `source` names
     /// it in messages.
     pub fn from_bytes(bytes: &[u8], source: &Path) -> Result<Self> {
-        let env = backend::environment()?;
-        let kind = backend::active().map(|b| b.kind);
+        let (kind, env) = backend::started()?;
         let invalid = |e: &dyn std::fmt::Display| {
             model_error(
                 source,
                 format!("is not a valid ONNX model or uses unsupported operators ({e})"),
             )
         };
-        if kind == Some(BackendKind::Tract) {
+        let Some(env) = env.filter(|_| kind == BackendKind::OnnxRuntime) else {
             let loaded = TractModel::from_bytes(bytes).map_err(|e| invalid(&e))?;
             return Ok(Self {
                 source: source.to_owned(),
@@ -150,7 +149,7 @@ impl Model {
                 engine: Engine::Tract(loaded.model),
                 provider: "CPU",
             });
-        }
+        };
         let builder = Session::builder(env)
             .map_err(|e| model_error(source, format!("session cannot be created ({e})")))?;
         let builder = builder
@@ -232,7 +231,23 @@ impl Model {
                 let mut session = session
                     .lock()
                     .map_err(|_| err("session is unusable after an earlier failure".into()))?;
-                Self::run_ort(&mut session, &out_info.name, data, shape).map_err(failed)?
+                // ONNX Runtime (1.19 on) now and then fails one pass with
+                // "GetElementType is not implemented" in a kernel
+                // (microsoft/onnxruntime#22075, open); seen here in two of
+                // some thirty `--bench-open` runs, on passes that succeed
+                // when repeated. One retry before the failure reaches the
+                // slot's fallback (the classical stage, with a warning).
+                match Self::run_ort(&mut session, &out_info.name, data, shape) {
+                    Ok(r) => r,
+                    Err(first) => Self::run_ort(&mut session, &out_info.name, data, shape)
+                        .map_err(|again| {
+                            failed(if again == first {
+                                first
+                            } else {
+                                format!("{first}; again: {again}")
+                            })
+                        })?,
+                }
             }
         };
         if out_shape.iter().product::<usize>() != values.len() {
