@@ -4,6 +4,15 @@
 //! patchwork ball rendered by [`crate::synthetic`] lit from the right, cut
 //! out with its antialiased mask as alpha. Placing the ball in the room shows
 //! the point of the method at once: its shading must flip to the room's light.
+//!
+//! The editor opens on a pre-rendered copy ([`background`], [`object`]):
+//! `assets/demo/room.jpg` (the room at 2000x1333) and `assets/demo/ball.png`
+//! (the ball at its largest, mask as alpha), embedded in the binary.
+//! Generating them took 1.1-1.2 s each on the opening path (2 cores, both
+//! at once); decoding them takes tens of milliseconds. After a change to
+//! [`room`] or [`ball`], rewrite them with
+//! `cargo test --lib -- --ignored write_demo_assets`; the test
+//! `embedded_demo_matches_the_generator` fails until they are in step.
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -14,6 +23,18 @@ use crate::raster::Raster;
 
 /// Default size of the demo background.
 pub const DEMO_SIZE: (usize, usize) = (1200, 800);
+
+/// The size of the embedded room ([`ROOM_JPEG`]).
+pub const ROOM_ASSET_SIZE: (usize, usize) = (2000, 1333);
+
+/// The ball's largest size (the `size` of [`ball`]), that of [`BALL_PNG`].
+const BALL_MAX: usize = 512;
+
+/// [`room`] at [`ROOM_ASSET_SIZE`], 8-bit sRGB JPEG.
+const ROOM_JPEG: &[u8] = include_bytes!("../../assets/demo/room.jpg");
+
+/// [`ball`] at [`BALL_MAX`], 8-bit sRGB PNG with the mask as alpha.
+const BALL_PNG: &[u8] = include_bytes!("../../assets/demo/ball.png");
 
 fn hash(x: i64, y: i64, seed: u64) -> f32 {
     let mut r = crate::synthetic::SplitMix64::new(
@@ -152,17 +173,66 @@ pub fn ball(size: usize) -> (Rgb, Plane) {
     (image, sc.mask.crop(rect))
 }
 
-/// The demo room at `width x height`, 8-bit sRGB (its light: [`room`]).
+/// The demo room at `width x height`, 8-bit sRGB (its light: [`room`]):
+/// the embedded render, resized in linear light when another size is asked
+/// for (the generator itself should the asset not decode).
 #[must_use]
 pub fn background(width: usize, height: usize) -> Raster {
+    let (width, height) = (width.max(1), height.max(1));
+    let name = std::path::Path::new("assets/demo/room.jpg");
+    match crate::decode::raster_from_bytes(ROOM_JPEG, name, crate::decode::Limits::default()) {
+        Ok(r) if (r.width(), r.height()) == (width, height) => r,
+        Ok(r) => {
+            let linear = crate::resample::resize_rgb(&r.to_linear(Transfer::Srgb), width, height);
+            Raster::from_linear_u8(&linear, Transfer::Srgb)
+        }
+        Err(_) => generated_background(width, height),
+    }
+}
+
+/// [`room`] rendered now, 8-bit sRGB.
+#[must_use]
+pub fn generated_background(width: usize, height: usize) -> Raster {
     Raster::from_linear_u8(&room(width, height).0, Transfer::Srgb)
+}
+
+/// The ball for a room `height` pixels tall: linear RGB and mask, from the
+/// embedded render scaled to [`ball`]'s size for that room (or rendered
+/// should the asset not decode).
+fn sized_ball(height: usize) -> (Rgb, Plane) {
+    let size = (height / 2).clamp(16, BALL_MAX);
+    let name = std::path::Path::new("assets/demo/ball.png");
+    let decoded =
+        crate::decode::raster_from_bytes(BALL_PNG, name, crate::decode::Limits::default())
+            .ok()
+            .and_then(|r| Some((r.to_linear(Transfer::Srgb), r.alpha()?)));
+    let Some((rgb, mask)) = decoded else {
+        return ball(size);
+    };
+    if size == BALL_MAX {
+        return (rgb, mask);
+    }
+    let k = size as f32 / BALL_MAX as f32;
+    let (w, h) = (
+        ((rgb.width as f32 * k).round() as usize).max(1),
+        ((rgb.height as f32 * k).round() as usize).max(1),
+    );
+    (
+        crate::resample::resize_rgb(&rgb, w, h),
+        crate::resample::resize_plane(&mask, w, h).map(|a| a.clamp(0.0, 1.0)),
+    )
 }
 
 /// The demo ball sized to a room `height` pixels tall, 8-bit sRGB with its
 /// mask as alpha, and the mask.
 #[must_use]
 pub fn object(height: usize) -> (Raster, Plane) {
-    let (ball_rgb, mask) = ball((height / 2).clamp(16, 512));
+    let (ball_rgb, mask) = sized_ball(height);
+    object_raster(&ball_rgb, &mask)
+}
+
+/// The ball as an 8-bit sRGB raster with `mask` as alpha, and that alpha.
+fn object_raster(ball_rgb: &Rgb, mask: &Plane) -> (Raster, Plane) {
     let raw: Vec<u8> = ball_rgb
         .data
         .iter()
@@ -174,13 +244,89 @@ pub fn object(height: usize) -> (Raster, Plane) {
         .collect();
     let object = image::RgbaImage::from_raw(ball_rgb.width as u32, ball_rgb.height as u32, raw)
         .map_or_else(|| Raster::Rgba8(image::RgbaImage::new(1, 1)), Raster::Rgba8);
-    let object_mask = object.alpha().unwrap_or(mask);
+    let object_mask = object.alpha().unwrap_or_else(|| mask.clone());
     (object, object_mask)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Block means (`n x n` blocks) of an 8-bit raster's linear luminance and colour.
+    fn block_means(r: &Raster, n: usize) -> Vec<[f32; 3]> {
+        let lin = r.to_linear(Transfer::Srgb);
+        let (bw, bh) = (lin.width / n, lin.height / n);
+        let mut out = Vec::new();
+        for by in 0..bh {
+            for bx in 0..bw {
+                let mut acc = [0.0f32; 3];
+                for y in 0..n {
+                    for x in 0..n {
+                        let p = lin.get(bx * n + x, by * n + y);
+                        (0..3).for_each(|c| acc[c] += p[c]);
+                    }
+                }
+                out.push(acc.map(|v| v / (n * n) as f32));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn embedded_demo_matches_the_generator() {
+        // The room: same picture (block means within 2% of full scale;
+        // JPEG and resizing move texture, not regions).
+        let (w, h) = (600, 400);
+        let embedded = block_means(&background(w, h), 25);
+        let generated = block_means(&generated_background(w, h), 25);
+        let worst = embedded
+            .iter()
+            .zip(&generated)
+            .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs()))
+            .fold(0.0f32, f32::max);
+        assert!(worst < 0.02, "room differs from the generator by {worst}");
+        // The ball at full size: the same shape and shading.
+        let (rgb, mask) = sized_ball(2 * BALL_MAX);
+        let (grgb, gmask) = ball(BALL_MAX);
+        assert_eq!((rgb.width, rgb.height), (grgb.width, grgb.height));
+        let mask_diff = mask
+            .data
+            .iter()
+            .zip(&gmask.data)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(mask_diff <= 1.0 / 255.0, "mask differs by {mask_diff}");
+        let colour_diff = rgb
+            .data
+            .iter()
+            .zip(&grgb.data)
+            .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs()))
+            .fold(0.0f32, f32::max);
+        assert!(colour_diff < 0.01, "ball colour differs by {colour_diff}");
+    }
+
+    /// Rewrites `assets/demo/` from the generator (run after changing it).
+    #[test]
+    #[ignore = "writes assets/demo/: cargo test --lib -- --ignored write_demo_assets"]
+    fn write_demo_assets() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/demo");
+        std::fs::create_dir_all(&dir).unwrap();
+        let (w, h) = ROOM_ASSET_SIZE;
+        let Raster::Rgb8(room) = generated_background(w, h) else {
+            panic!("8-bit room");
+        };
+        let mut jpeg = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 92)
+            .encode_image(&room)
+            .unwrap();
+        std::fs::write(dir.join("room.jpg"), jpeg).unwrap();
+        let (rgb, mask) = ball(BALL_MAX);
+        let (raster, _) = object_raster(&rgb, &mask);
+        raster
+            .to_dynamic()
+            .save_with_format(dir.join("ball.png"), image::ImageFormat::Png)
+            .unwrap();
+    }
 
     #[test]
     fn demo_is_deterministic_and_meaningful() {
