@@ -78,28 +78,58 @@ pub fn encode_u8(t: Transfer, v: f32) -> u8 {
 }
 
 /// [`encode_u8`] without a power per value: the 255 linear values where the
-/// rounded code steps up, searched in 8 comparisons. The same codes as
-/// [`encode_u8`] but where `v` lies within float rounding of a step.
+/// rounded code steps up, and a table of the code at the start of each of
+/// [`Encoder8::CELLS`] equal cells of \[0,1\], so a value costs one table
+/// read and (for sRGB, whose codes are never closer than a cell) at most one
+/// comparison. The same codes as [`encode_u8`] but where `v` lies within
+/// float rounding of a step.
 #[derive(Clone, Debug)]
 pub struct Encoder8 {
     steps: Vec<f32>,
+    start: Vec<u8>,
 }
 
 impl Encoder8 {
+    /// Cells of the start table: one is 6e-5 wide, a fifth of sRGB's
+    /// narrowest code (near black, 3e-4).
+    pub const CELLS: usize = 16384;
+
     /// The encoder of `t`.
     #[must_use]
     pub fn new(t: Transfer) -> Self {
-        let steps = (1..256)
+        let steps: Vec<f32> = (1..256)
             .map(|c| t.to_linear((c as f32 - 0.5) / 255.0))
             .collect();
-        Self { steps }
+        let start = (0..Self::CELLS)
+            .map(|i| {
+                let v = i as f32 / Self::CELLS as f32;
+                steps.partition_point(|&s| s <= v) as u8
+            })
+            .collect();
+        Self { steps, start }
     }
 
-    /// The 8-bit code of linear `v` (clamped; NaN is 0).
+    /// The 8-bit code of linear `v` (clamped; NaN is 0): the number of steps
+    /// at or below `v`.
     #[inline]
     #[must_use]
     pub fn encode(&self, v: f32) -> u8 {
-        self.steps.partition_point(|&s| s <= v) as u8
+        if v.is_nan() || v <= 0.0 {
+            return 0;
+        }
+        if v >= 1.0 {
+            return 255;
+        }
+        let i = ((v * Self::CELLS as f32) as usize).min(Self::CELLS - 1);
+        let mut c = usize::from(self.start[i]);
+        // `v * CELLS` may round up to the next cell: step back if so.
+        while c > 0 && self.steps[c - 1] > v {
+            c -= 1;
+        }
+        while c < 255 && self.steps[c] <= v {
+            c += 1;
+        }
+        c as u8
     }
 }
 
@@ -130,6 +160,29 @@ mod tests {
             assert_eq!(enc.encode(-1.0), 0);
             assert_eq!(enc.encode(2.0), 255);
             assert_eq!(enc.encode(f32::NAN), 0);
+        }
+    }
+
+    #[test]
+    fn the_step_encoder_counts_the_steps_below() {
+        for t in [Transfer::Srgb, Transfer::Gamma(2.2), Transfer::Gamma(1.0)] {
+            let enc = Encoder8::new(t);
+            let steps: Vec<f32> = (1..256)
+                .map(|c| t.to_linear((c as f32 - 0.5) / 255.0))
+                .collect();
+            let mut values: Vec<f32> = (0..=300_000).map(|i| i as f32 / 300_000.0).collect();
+            // Each step itself and its float neighbours, where rounding bites.
+            for &s in &steps {
+                values.extend([
+                    s,
+                    f32::from_bits(s.to_bits() - 1),
+                    f32::from_bits(s.to_bits() + 1),
+                ]);
+            }
+            for v in values {
+                let want = steps.partition_point(|&s| s <= v) as u8;
+                assert_eq!(enc.encode(v), want, "{t:?} {v}");
+            }
         }
     }
 

@@ -91,47 +91,143 @@ pub fn paste(
     placement: Placement,
     transfer: Transfer,
 ) -> Option<(Raster, Plane)> {
-    let (bw, bh) = (bg.width(), bg.height());
+    let all = Rect {
+        x: 0,
+        y: 0,
+        width: bg.width(),
+        height: bg.height(),
+    };
+    let footprint = clipped_footprint(bg, fg, placement)?;
+    Some(paste_in(
+        bg, all, footprint, fg, fg_mask, placement, transfer,
+    ))
+}
+
+/// [`paste`] limited to the object's footprint grown by `pad(width, height)`
+/// of that footprint's clipped size (clipped to `bg`): the same composite and
+/// mask pixels there, without copying the rest of the background (the
+/// editor's object crop never looks further). Returns them and the region.
+#[must_use]
+pub fn paste_around(
+    bg: &Raster,
+    fg: &Rgb,
+    fg_mask: &Plane,
+    placement: Placement,
+    transfer: Transfer,
+    pad: impl FnOnce(usize, usize) -> usize,
+) -> Option<(Raster, Plane, Rect)> {
+    let footprint = clipped_footprint(bg, fg, placement)?;
+    let region = footprint.expanded(
+        pad(footprint.width, footprint.height),
+        bg.width(),
+        bg.height(),
+    );
+    let (out, mask) = paste_in(bg, region, footprint, fg, fg_mask, placement, transfer);
+    Some((out, mask, region))
+}
+
+/// The part of `bg` the placed object covers, `None` when it is wholly outside.
+fn clipped_footprint(bg: &Raster, fg: &Rgb, placement: Placement) -> Option<Rect> {
     let (x0, y0, w, h) = placement.footprint(fg.width, fg.height);
     let fx0 = x0.max(0);
     let fy0 = y0.max(0);
-    let fx1 = (x0 + w as i64).min(bw as i64);
-    let fy1 = (y0 + h as i64).min(bh as i64);
-    if fx1 <= fx0 || fy1 <= fy0 {
-        return None;
-    }
-    let scaled = resize_rgb(fg, w, h);
-    let scaled_mask = resize_plane(fg_mask, w, h);
-    let mut mask = Plane::filled(bw, bh, 0.0);
-    for y in fy0..fy1 {
-        for x in fx0..fx1 {
-            let a = scaled_mask
-                .get((x - x0) as usize, (y - y0) as usize)
-                .clamp(0.0, 1.0);
-            mask.set(x as usize, y as usize, a);
-        }
-    }
-    let rect = Rect {
+    let fx1 = (x0 + w as i64).min(bg.width() as i64);
+    let fy1 = (y0 + h as i64).min(bg.height() as i64);
+    (fx1 > fx0 && fy1 > fy0).then(|| Rect {
         x: fx0 as usize,
         y: fy0 as usize,
         width: (fx1 - fx0) as usize,
         height: (fy1 - fy0) as usize,
+    })
+}
+
+/// The composite and mask of `region` (which holds `footprint`, the clipped
+/// footprint), in `region`'s coordinates.
+fn paste_in(
+    bg: &Raster,
+    region: Rect,
+    footprint: Rect,
+    fg: &Rgb,
+    fg_mask: &Plane,
+    placement: Placement,
+    transfer: Transfer,
+) -> (Raster, Plane) {
+    let (x0, y0, w, h) = placement.footprint(fg.width, fg.height);
+    let scaled = resize_rgb(fg, w, h);
+    let scaled_mask = resize_plane(fg_mask, w, h);
+    let (rx, ry) = (region.x, region.y);
+    // The footprint in the region's coordinates, and a region pixel's
+    // position in the scaled object (inside the footprint, never negative).
+    let local = Rect {
+        x: footprint.x - rx,
+        y: footprint.y - ry,
+        ..footprint
     };
-    let mut out = bg.clone();
-    out.modify_linear(rect, transfer, |x, y, p| {
+    let src = |x: usize, y: usize| {
+        (
+            ((x + rx) as i64 - x0) as usize,
+            ((y + ry) as i64 - y0) as usize,
+        )
+    };
+    let mut mask = Plane::filled(region.width, region.height, 0.0);
+    for y in local.y..local.y + local.height {
+        for x in local.x..local.x + local.width {
+            let (sx, sy) = src(x, y);
+            mask.set(x, y, scaled_mask.get(sx, sy).clamp(0.0, 1.0));
+        }
+    }
+    let mut out = if region.width == bg.width() && region.height == bg.height() {
+        bg.clone()
+    } else {
+        bg.crop(region)
+    };
+    out.modify_linear(local, transfer, |x, y, p| {
         let a = mask.get(x, y);
         if a <= 0.0 {
             return None;
         }
-        let f = scaled.get((x as i64 - x0) as usize, (y as i64 - y0) as usize);
+        let (sx, sy) = src(x, y);
+        let f = scaled.get(sx, sy);
         Some([0, 1, 2].map(|c| a * f[c] + (1.0 - a) * p[c]))
     });
-    Some((out, mask))
+    (out, mask)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn paste_around_is_the_paste_near_the_object() {
+        let px = |w: usize, h: usize| (0..w * h).map(move |i| (i % w, i / w));
+        let bg_rgb = px(60, 40).map(|(x, y)| [x as f32 / 60.0, y as f32 / 40.0, 0.3]);
+        let bg = Raster::from_linear_u8(
+            &Rgb::from_vec(60, 40, bg_rgb.collect()).unwrap(),
+            Transfer::Srgb,
+        );
+        let fg_rgb = px(9, 7).map(|(x, _)| [0.9, 0.1 * x as f32, 0.5]);
+        let fg = Rgb::from_vec(9, 7, fg_rgb.collect()).unwrap();
+        let m_data = px(9, 7).map(|(x, y)| if (x + y) % 3 == 0 { 0.5 } else { 1.0 });
+        let m = Plane::from_vec(9, 7, m_data.collect()).unwrap();
+        // Inside, partly outside on each side, and scaled.
+        for (center, scale) in [([30.3, 20.6], 1.0), ([1.5, 2.0], 1.7), ([58.0, 39.0], 0.8)] {
+            let p = Placement { center, scale };
+            let (full, full_mask) = paste(&bg, &fg, &m, p, Transfer::Srgb).unwrap();
+            let (part, mask, region) =
+                paste_around(&bg, &fg, &m, p, Transfer::Srgb, |w, h| w.max(h) / 2 + 3).unwrap();
+            assert_eq!((part.width(), part.height()), (region.width, region.height));
+            assert_eq!(mask.data, full_mask.crop(region).data);
+            let (Raster::Rgb8(a), Raster::Rgb8(b)) = (&part, &full.crop(region)) else {
+                panic!("8-bit");
+            };
+            assert_eq!(a, b, "at {center:?}");
+        }
+        let away = Placement {
+            center: [500.0, 20.0],
+            scale: 1.0,
+        };
+        assert!(paste_around(&bg, &fg, &m, away, Transfer::Srgb, |_, _| 4).is_none());
+    }
 
     #[test]
     fn paste_partly_outside_keeps_the_rest() {

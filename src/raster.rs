@@ -115,6 +115,32 @@ impl Raster {
         out
     }
 
+    /// The pixels of `rect` (which must lie inside the image) as a raster of
+    /// the same storage type.
+    #[must_use]
+    pub fn crop(&self, rect: Rect) -> Raster {
+        let (x, y, w, h) = (
+            rect.x as u32,
+            rect.y as u32,
+            rect.width as u32,
+            rect.height as u32,
+        );
+        match self {
+            Raster::Rgb8(i) => Raster::Rgb8(image::imageops::crop_imm(i, x, y, w, h).to_image()),
+            Raster::Rgba8(i) => Raster::Rgba8(image::imageops::crop_imm(i, x, y, w, h).to_image()),
+            Raster::Rgb16(i) => Raster::Rgb16(image::imageops::crop_imm(i, x, y, w, h).to_image()),
+            Raster::Rgba16(i) => {
+                Raster::Rgba16(image::imageops::crop_imm(i, x, y, w, h).to_image())
+            }
+            Raster::Rgb32F(i) => {
+                Raster::Rgb32F(image::imageops::crop_imm(i, x, y, w, h).to_image())
+            }
+            Raster::Rgba32F(i) => {
+                Raster::Rgba32F(image::imageops::crop_imm(i, x, y, w, h).to_image())
+            }
+        }
+    }
+
     /// The alpha channel in \[0,1\], if the image has one.
     #[must_use]
     pub fn alpha(&self) -> Option<Plane> {

@@ -30,11 +30,9 @@ pub fn run(cli: Cli) -> Result<()> {
         #[cfg(feature = "gui")]
         None => {
             if super::gui::has_display() {
-                super::gui::run(
-                    &super::gui::GuiArgs::default_window(),
-                    &stage_setup(&cli)?,
-                    verbose,
-                )
+                let args = super::gui::GuiArgs::default_window();
+                let renderer = super::gui::PendingRenderer::start(args.renderer);
+                super::gui::run(&args, &stage_setup(&cli)?, verbose, renderer)
             } else {
                 usage();
                 bail!("the editor needs a display (DISPLAY or WAYLAND_DISPLAY is not set); the commands above run without one")
@@ -46,7 +44,11 @@ pub fn run(cli: Cli) -> Result<()> {
             bail!("this relight was built without the editor (the `gui` feature); the commands above run without it")
         }
         #[cfg(feature = "gui")]
-        Some(Command::Gui(a)) => super::gui::run(a, &stage_setup(&cli)?, verbose),
+        Some(Command::Gui(a)) => {
+            // The renderer's adapter query overlaps the models' loading.
+            let renderer = super::gui::PendingRenderer::start(a.renderer);
+            super::gui::run(a, &stage_setup(&cli)?, verbose, renderer)
+        }
         Some(Command::Harmonize(a)) => harmonize_cmd(a, &stage_setup(&cli)?, verbose),
         Some(Command::Compose(a)) => compose_cmd(a, &stage_setup(&cli)?, verbose),
         Some(Command::EstimateLight(a)) => estimate_light_cmd(a, &stage_setup(&cli)?, verbose),

@@ -95,9 +95,33 @@ pub fn backend_label() -> String {
     }
 }
 
+/// The window's renderer, chosen on a thread of its own: `auto` asks wgpu
+/// for its adapter (starting Vulkan takes tens of milliseconds, more under
+/// a software driver), which can overlap the models' loading.
+pub struct PendingRenderer(std::thread::JoinHandle<relight::gui::Renderer>);
+
+impl PendingRenderer {
+    /// Starts choosing the renderer for `choice`.
+    #[must_use]
+    pub fn start(choice: RendererChoice) -> Self {
+        Self(std::thread::spawn(move || choice.resolve()))
+    }
+
+    /// The renderer (glow, should the query's thread have failed).
+    fn get(self) -> relight::gui::Renderer {
+        self.0.join().unwrap_or(relight::gui::Renderer::Glow)
+    }
+}
+
 /// Opens the editor.
 #[allow(clippy::print_stdout)]
-pub fn run(args: &GuiArgs, setup: &StageSetup, _verbose: bool) -> Result<()> {
+pub fn run(
+    args: &GuiArgs,
+    setup: &StageSetup,
+    _verbose: bool,
+    renderer: PendingRenderer,
+) -> Result<()> {
+    let stages_ready = std::time::Instant::now();
     let mut config = EditorConfig {
         background: args.bg.clone(),
         object: args.fg.clone(),
@@ -137,8 +161,9 @@ pub fn run(args: &GuiArgs, setup: &StageSetup, _verbose: bool) -> Result<()> {
                 .copied()
                 .unwrap_or_else(std::time::Instant::now)
         }),
+        stages_ready: Some(stages_ready),
     };
-    if let Some(text) = run_native(config, automation, args.window, args.renderer)? {
+    if let Some(text) = run_native(config, automation, args.window, renderer.get())? {
         println!("{text}");
     }
     Ok(())

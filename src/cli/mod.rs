@@ -21,6 +21,12 @@ static LAUNCHED: OnceLock<Instant> = OnceLock::new();
 /// Parses the command line, runs it, and maps errors to exit codes.
 pub fn main() -> ExitCode {
     LAUNCHED.get_or_init(Instant::now);
+    // Rayon's workers named for profiles and `top -H` (unnamed, they take
+    // the name of whichever job thread first used rayon). Fails only if a
+    // pool was already built, which nothing has done yet.
+    let _ = rayon::ThreadPoolBuilder::new()
+        .thread_name(|i| format!("relight: rayon {i}"))
+        .build_global();
     let cli = Cli::parse();
     match commands::run(cli) {
         Ok(()) => ExitCode::SUCCESS,

@@ -25,6 +25,8 @@ enum Phase {
 /// The bench's state machine, driven from the app's frame.
 pub struct BenchOpen {
     launched: Instant,
+    /// When the models were loaded (before the window opens), if known.
+    models_loaded: Option<Instant>,
     phase: Phase,
     first_frame: Option<Duration>,
     background_shown: Option<Duration>,
@@ -47,6 +49,7 @@ impl BenchOpen {
     pub fn new(launched: Instant) -> Self {
         Self {
             launched,
+            models_loaded: None,
             phase: Phase::Opening,
             first_frame: None,
             background_shown: None,
@@ -60,6 +63,13 @@ impl BenchOpen {
             last_frame: None,
             frames: 0,
         }
+    }
+
+    /// Records when the models finished loading (the stages the editor starts with).
+    #[must_use]
+    pub fn with_models_loaded(mut self, at: Instant) -> Self {
+        self.models_loaded = Some(at);
+        self
     }
 
     /// Whether the whole script ran.
@@ -143,6 +153,12 @@ impl BenchOpen {
             s += &format!("background {w}x{h}, shown and analysed at {dw}x{dh}\n\n");
         }
         s += "| from launch to | time |\n|---|---|\n";
+        if let Some(t) = self.models_loaded {
+            s += &format!(
+                "| models loaded (before the window opens) | {} |\n",
+                ms(t.checked_duration_since(self.launched))
+            );
+        }
         s += &format!("| first frame | {} |\n", ms(self.first_frame));
         s += &format!("| background on screen | {} |\n", ms(self.background_shown));
         s += &format!(

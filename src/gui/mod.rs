@@ -31,6 +31,8 @@ use eframe::egui;
 pub use crate::{edit, project};
 
 pub use app::{EditorApp, EditorConfig};
+/// The renderer a window opens with ([`RendererChoice::resolve`]).
+pub use eframe::Renderer;
 
 /// What the window does besides being an editor.
 #[derive(Clone, Debug, Default)]
@@ -42,13 +44,16 @@ pub struct Automation {
     /// Time the opening from this instant (the process start) to the first
     /// edit and a re-analysis, print the figures, then close.
     pub bench_open: Option<Instant>,
+    /// When the editor's stages (and their models) were ready, for `bench_open`.
+    pub stages_ready: Option<Instant>,
 }
 
 /// Which eframe renderer draws the window.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum RendererChoice {
     /// wgpu on a hardware GPU; OpenGL (glow) when wgpu's adapter is a
-    /// software rasteriser. Measured under Xvfb on 2 cores: an empty
+    /// software rasteriser or when wgpu finds none (relight builds wgpu
+    /// without its GL backend, so a GL-only machine draws through glow). Measured under Xvfb on 2 cores: an empty
     /// 1440x900 frame costs 150 ms with wgpu on Vulkan lavapipe and 21 ms
     /// with glow on Mesa's llvmpipe; four 1600 px images, 280-330 ms vs 47 ms.
     #[default]
@@ -67,26 +72,23 @@ impl RendererChoice {
         match self {
             RendererChoice::Wgpu => eframe::Renderer::Wgpu,
             RendererChoice::Glow => eframe::Renderer::Glow,
-            RendererChoice::Auto => {
-                if wgpu_adapter_is_software() {
-                    eframe::Renderer::Glow
-                } else {
-                    eframe::Renderer::Wgpu
-                }
-            }
+            RendererChoice::Auto => match wgpu_adapter_type() {
+                Some(t) if t != eframe::wgpu::DeviceType::Cpu => eframe::Renderer::Wgpu,
+                _ => eframe::Renderer::Glow,
+            },
         }
     }
 }
 
-/// Whether wgpu's default adapter (honouring `WGPU_BACKEND`) is a CPU
-/// rasteriser such as lavapipe; `false` when there is none (eframe then
-/// reports the error, or falls back itself).
-fn wgpu_adapter_is_software() -> bool {
+/// The kind of wgpu's default adapter (honouring `WGPU_BACKEND`): `Cpu`
+/// for a software rasteriser such as lavapipe; `None` when there is none.
+fn wgpu_adapter_type() -> Option<eframe::wgpu::DeviceType> {
     use eframe::wgpu;
     let instance =
         wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
     pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default()))
-        .is_ok_and(|a| a.get_info().device_type == wgpu::DeviceType::Cpu)
+        .ok()
+        .map(|a| a.get_info().device_type)
 }
 
 type Outcome = Arc<Mutex<Option<Result<String, String>>>>;
@@ -218,13 +220,11 @@ pub fn run_native(
     config: EditorConfig,
     automation: Automation,
     window_size: [f32; 2],
-    renderer: RendererChoice,
+    renderer: Renderer,
 ) -> anyhow::Result<Option<String>> {
     let mut app = EditorApp::new(config);
-    // Decoding and analysing the inputs overlaps the window's creation
-    // (and the renderer's adapter query).
+    // Decoding and analysing the inputs overlaps the window's creation.
     app.start();
-    let renderer = renderer.resolve();
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("relight")
@@ -240,7 +240,13 @@ pub fn run_native(
     let native = NativeApp {
         app,
         bench: automation.bench_drag.then(bench::BenchDrag::default),
-        bench_open: automation.bench_open.map(bench_open::BenchOpen::new),
+        bench_open: automation.bench_open.map(|t| {
+            let b = bench_open::BenchOpen::new(t);
+            match automation.stages_ready {
+                Some(r) => b.with_models_loaded(r),
+                None => b,
+            }
+        }),
         automation,
         ready_frames: 0,
         screenshot_requested: false,

@@ -11,15 +11,15 @@ use anyhow::{bail, Context, Result};
 use eframe::egui::{Color32, ColorImage};
 
 use crate::buffer::{Plane, Rgb};
-use crate::compose::{paste, Placement};
+use crate::compose::{paste, paste_around, Placement};
 use crate::decode::{check_mask, load_mask, load_raster};
 use crate::export::{write_composite, ExportFormat};
 use crate::harmonize::AlbedoEdit;
 use crate::light::Light;
 use crate::pipeline::{
-    analyse_object, analyse_scene, cast_shadow, object_crop, relight, render_full, shadow_geometry,
-    AlbedoMode, AnalysisStep, Harmonization, ObjectAnalysis, Options, SceneAnalysis,
-    ShadowGeometry, Stages,
+    analyse_object, analyse_scene, cast_shadow, crop_margin, object_crop, relight, render_full,
+    shadow_geometry, AlbedoMode, AnalysisStep, Harmonization, ObjectAnalysis, Options,
+    SceneAnalysis, ShadowGeometry, Stages,
 };
 use crate::raster::Raster;
 use crate::resample::{fit_within, resize_plane, resize_rgb};
@@ -359,12 +359,17 @@ pub fn analyse_placed(
 ) -> Result<Placed> {
     jc.stage(0)?;
     let dp = display_placement(placement, scene.scale);
-    let Some((composite, mask)) = paste(
+    // Only the part of the display background the crop can see is pasted
+    // (the crop's margin grows with the box, so the footprint's margin
+    // holds the mask's): copying and scanning the whole background was
+    // most of this stage.
+    let Some((composite, mask, region)) = paste_around(
         &scene.display,
         &object.linear,
         &object.mask,
         dp,
         opts.transfer,
+        |w, h| crop_margin(w, h, opts.margin),
     ) else {
         bail!("the object lies wholly outside the background; drag it back into the frame");
     };
@@ -373,8 +378,10 @@ pub fn analyse_placed(
         max_size: usize::MAX,
         ..*opts
     };
-    let crop = object_crop(&composite, &mask, &display_opts)
+    let mut crop = object_crop(&composite, &mask, &display_opts)
         .context("the object covers no pixel of the background at this placement")?;
+    crop.rect.x += region.x;
+    crop.rect.y += region.y;
     let rect = crop.rect;
     let progress = |step| -> Result<()> { Ok(jc.stage(object_stage(step))?) };
     let (analysis, full_resolution) = match working {

@@ -64,7 +64,10 @@ impl JobContext {
         if let Ok(mut e) = self.entered.lock() {
             e.push((i, Instant::now()));
         }
-        self.repaint.request();
+        // No frame is asked for here: the status bar's progress moves with
+        // the busy editor's periodic repaint, and under a software
+        // rasteriser a frame per stage took the cores the stages needed.
+        // The job's end asks for one (the result must land at once).
         Ok(())
     }
 
@@ -102,7 +105,7 @@ pub struct JobTiming {
 }
 
 impl<T: Send + 'static> Job<T> {
-    /// Starts `f` on a new thread; `repaint` is asked for a frame on progress and when done.
+    /// Starts `f` on a new thread; `repaint` is asked for a frame when it is done.
     pub fn spawn(
         name: impl Into<String>,
         stages: &'static [&'static str],

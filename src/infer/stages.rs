@@ -106,6 +106,16 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
         false
     };
 
+    // The embedded networks the configuration will use, loaded side by side
+    // before binding: building a session is mostly single-threaded graph
+    // work, and the editor's first analysis waits for them (four one after
+    // another were most of the time to its first frame).
+    let preloaded = std::cell::RefCell::new(if backend_ok {
+        preload_builtins(cfg)
+    } else {
+        Vec::new()
+    });
+
     // Loads a slot's model file: Some(runner), or None with the reason recorded.
     let load = |slot: Slot, status: &mut SlotStatus| -> Option<Runner> {
         let ModelChoice::File(path) = cfg.choice(slot) else {
@@ -138,13 +148,14 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
         if !backend_ok {
             return None;
         }
-        bind(
-            slot,
-            Model::from_bytes(bytes, &name),
-            slot_cfg,
-            status,
-            &warnings,
-        )
+        let early = {
+            let mut p = preloaded.borrow_mut();
+            p.iter()
+                .position(|(s, _)| *s == slot)
+                .map(|i| p.swap_remove(i).1)
+        };
+        let model = early.unwrap_or_else(|| Model::from_bytes(bytes, &name));
+        bind(slot, model, slot_cfg, status, &warnings)
     };
 
     // Intrinsic: the configured file, else (absent or failed to load, and
@@ -316,6 +327,48 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
         warnings,
         slots,
     }
+}
+
+/// The embedded networks of the slots that `cfg` leaves on their built-in
+/// (no file configured), each loaded on its own thread.
+fn preload_builtins(cfg: &Config) -> Vec<(Slot, crate::Result<Model>)> {
+    let wanted: Vec<(Slot, &'static [u8], &'static str)> = [
+        (
+            Slot::Intrinsic,
+            builtin::INTRINSIC_ONNX,
+            builtin::INTRINSIC_NAME,
+        ),
+        (Slot::Normals, builtin::NORMALS_ONNX, builtin::NORMALS_NAME),
+        (Slot::Depth, builtin::DEPTH_ONNX, builtin::DEPTH_NAME),
+        (Slot::Reshade, builtin::RESHADE_ONNX, builtin::RESHADE_NAME),
+    ]
+    .into_iter()
+    .filter(|(slot, _, _)| cfg.choice(*slot) == ModelChoice::Builtin)
+    .filter_map(|(slot, bytes, name)| Some((slot, bytes?, name)))
+    .collect();
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = wanted
+            .into_iter()
+            .map(|(slot, bytes, name)| {
+                let handle = std::thread::Builder::new()
+                    // ONNX Runtime's pool threads for the session take this name.
+                    .name(format!("relight: ort {slot}"))
+                    .spawn_scoped(scope, move || {
+                        Model::from_bytes(bytes, &PathBuf::from(name))
+                    });
+                (slot, handle)
+            })
+            .collect();
+        handles
+            .into_iter()
+            .filter_map(|(slot, handle)| {
+                // A thread that could not start or panicked: the slot loads
+                // (and reports its error) the ordinary way.
+                let model = handle.ok()?.join().ok()?;
+                Some((slot, model))
+            })
+            .collect()
+    })
 }
 
 /// Checks a loaded (or failed) model against `slot`'s contract; records the

@@ -168,12 +168,19 @@ impl ObjectAnalysis {
     }
 }
 
-/// The crop rectangle: the mask's bounding box plus `margin` of its long side (at least 16 px).
+/// The crop rectangle: the mask's bounding box plus [`crop_margin`] of it.
 #[must_use]
 pub fn object_rect(mask: &Plane, margin: f32) -> Option<Rect> {
     let bbox = bounding_box(mask, 0.0)?;
-    let m = ((bbox.width.max(bbox.height) as f32 * margin) as usize).max(16);
+    let m = crop_margin(bbox.width, bbox.height, margin);
     Some(bbox.expanded(m, mask.width, mask.height))
+}
+
+/// The margin around a `width x height` box that an object crop adds:
+/// `margin` of its long side, at least 16 px (it never shrinks as the box grows).
+#[must_use]
+pub fn crop_margin(width: usize, height: usize, margin: f32) -> usize {
+    ((width.max(height) as f32 * margin) as usize).max(16)
 }
 
 /// The object's crop of a composite at working resolution, the input of

@@ -26,7 +26,7 @@ pub mod layers;
 pub mod relight;
 
 pub use analysis::{
-    analyse_object, analyse_scene, no_progress, object_crop, object_rect, scene_image,
+    analyse_object, analyse_scene, crop_margin, no_progress, object_crop, object_rect, scene_image,
     scene_light_colors, AnalysisStep, ObjectAnalysis, ObjectCrop, SceneAnalysis,
 };
 pub use layers::{layer_names, LayerFile, LAYERS};

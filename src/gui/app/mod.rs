@@ -182,8 +182,12 @@ struct ExportUi {
 /// pixels are then sampled bilinearly from it; the shadow is soft).
 const PREVIEW_SHADOW_GRID: usize = 256;
 
-/// Default [`EditorConfig::working_size`].
-pub const WORKING_SIZE: usize = 384;
+/// Default [`EditorConfig::working_size`]: the built-in intrinsic network's
+/// own size ([`crate::infer::builtin::INTRINSIC_SIZE`]; the normals and
+/// depth networks see 256 px), so a larger working crop adds no detail the
+/// networks see, only pixels to split and resize (the albedo's detail comes
+/// back from the display crop in [`crate::pipeline::ObjectAnalysis::upsampled`]).
+pub const WORKING_SIZE: usize = crate::infer::builtin::INTRINSIC_SIZE;
 
 /// How long placement input must rest before the object is re-analysed and an undo step recorded.
 const SETTLE: Duration = Duration::from_millis(250);
@@ -379,14 +383,18 @@ impl EditorApp {
     /// is pending, or the panes still show a pane-scale preview.
     #[must_use]
     pub fn is_busy(&self) -> bool {
-        self.jobs.any()
-            || self.placement_pending()
+        self.jobs.any() || !self.started || self.preview_busy()
+    }
+
+    /// Work on the live preview: scheduling an analysis, the display pass,
+    /// the re-shader and the shadow caster.
+    fn preview_busy(&self) -> bool {
+        self.placement_pending()
             || self.refinement_pending()
             || self.reshade_pending()
             || (self.shown.is_some() && !self.shown_full)
             || self.shadow_casting()
             || self.gpu_shadow_stale
-            || !self.started
     }
 
     /// Whether the GPU preview's shadow for a newer light is being cast
@@ -1235,7 +1243,14 @@ impl EditorApp {
         self.schedule_analysis(gesture);
         self.autosave_tick(&ctx, gesture);
         if self.is_busy() {
-            ctx.request_repaint_after(Duration::from_millis(if resting { 100 } else { 30 }));
+            // At rest a frame of its own only advances the progress display:
+            // every job, re-shade, display pass and shadow cast asks for one
+            // when its result is ready. Under a software rasteriser a frame
+            // costs the cores that work needs (llvmpipe drew 43-45% of both
+            // cores' time in `--bench-open` runs that repainted every 100 ms
+            // and at every job stage). While placement input settles, frames
+            // keep coming so the analysis starts on time.
+            ctx.request_repaint_after(Duration::from_millis(if resting { 250 } else { 30 }));
         }
     }
 }

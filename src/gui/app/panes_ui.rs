@@ -8,7 +8,7 @@ impl EditorApp {
         let area = ui.available_rect_before_wrap();
         ui.allocate_rect(area, Sense::hover());
         let Some(scene) = self.scene.clone() else {
-            ui.put(area, egui::Spinner::new().size(48.0));
+            opening_indicator(ui, area);
             return;
         };
         let size = {
@@ -262,4 +262,26 @@ fn gpu_layer(layer: Layer, has_refined: bool) -> Option<GpuLayer> {
         Layer::Shadow => Some(GpuLayer::Shadow),
         _ => None,
     }
+}
+
+/// A spinner for the opening that moves 8 times a second instead of every
+/// frame (egui's `Spinner` asks for a frame each frame): under a software
+/// rasteriser each frame costs the decoding and analysis it waits for.
+fn opening_indicator(ui: &egui::Ui, area: ERect) {
+    const STEPS: f64 = 8.0;
+    let t = ui.input(|i| i.time);
+    let start = (t * STEPS).floor() / STEPS * std::f64::consts::TAU;
+    let (center, radius) = (area.center(), 20.0);
+    let points: Vec<Pos2> = (0..=24)
+        .map(|i| {
+            let a = start + f64::from(i) / 24.0 * 1.5 * std::f64::consts::PI;
+            center + radius * Vec2::new(a.cos() as f32, a.sin() as f32)
+        })
+        .collect();
+    ui.painter().add(egui::Shape::line(
+        points,
+        egui::Stroke::new(3.0, ui.visuals().strong_text_color()),
+    ));
+    ui.ctx()
+        .request_repaint_after(std::time::Duration::from_secs_f64(1.0 / STEPS));
 }
