@@ -5,7 +5,7 @@
 //! analysed scene, [`EditorApp::is_editable`]) and the moment every job and
 //! refinement has finished. It then moves the object by a twentieth of the
 //! frame and times the re-analysis the same way. Throughout, it keeps the
-//! longest UI pass (what blocks a frame) and the longest frame interval
+//! longest UI pass (what blocks a frame) and the longest gap between frames
 //! (rendering included), and it prints the stage timings of every job.
 
 use std::time::{Duration, Instant};
@@ -31,6 +31,8 @@ pub struct BenchOpen {
     first_frame: Option<Duration>,
     background_shown: Option<Duration>,
     first_edit: Option<Duration>,
+    /// Frames drawn up to the first edit (each costs the cores under a software rasteriser).
+    frames_to_first_edit: usize,
     settled: Option<Duration>,
     reanalysis: Option<Duration>,
     longest_ui: (Duration, &'static str),
@@ -54,6 +56,7 @@ impl BenchOpen {
             first_frame: None,
             background_shown: None,
             first_edit: None,
+            frames_to_first_edit: 0,
             settled: None,
             reanalysis: None,
             longest_ui: (Duration::ZERO, ""),
@@ -85,8 +88,16 @@ impl BenchOpen {
     }
 
     /// Called after each frame with the UI pass's duration and eframe's CPU
-    /// time of the previous frame (`None` headless).
-    pub fn after_frame(&mut self, app: &mut EditorApp, ui_time: Duration, frame_cpu: Option<f32>) {
+    /// time of the previous frame (`None` headless). Returns whether the
+    /// bench needs another frame of its own: while it waits for the editor
+    /// to settle and when it has just moved the object (the opening and the
+    /// re-analysis run on the editor's own frames, as for a user).
+    pub fn after_frame(
+        &mut self,
+        app: &mut EditorApp,
+        ui_time: Duration,
+        frame_cpu: Option<f32>,
+    ) -> bool {
         let now = Instant::now();
         let since = now - self.launched;
         self.frames += 1;
@@ -107,10 +118,12 @@ impl BenchOpen {
         if app.display_size().is_some() {
             self.background_shown.get_or_insert(since);
         }
+        let settling = matches!(self.phase, Phase::Settling(_));
         match self.phase {
             Phase::Opening => {
-                if app.is_editable() {
-                    self.first_edit.get_or_insert(since);
+                if app.is_editable() && self.first_edit.is_none() {
+                    self.first_edit = Some(since);
+                    self.frames_to_first_edit = self.frames;
                 }
                 if app.is_ready() {
                     self.settled = Some(since);
@@ -138,6 +151,7 @@ impl BenchOpen {
             }
             Phase::Done => {}
         }
+        settling
     }
 
     /// The figures (Markdown), with the stage timings of `app`'s jobs.
@@ -162,8 +176,9 @@ impl BenchOpen {
         s += &format!("| first frame | {} |\n", ms(self.first_frame));
         s += &format!("| background on screen | {} |\n", ms(self.background_shown));
         s += &format!(
-            "| first edit (light draggable on the analysed scene) | {} |\n",
-            ms(self.first_edit)
+            "| first edit (light draggable on the analysed scene) | {} ({} frames) |\n",
+            ms(self.first_edit),
+            self.frames_to_first_edit
         );
         s += &format!("| every job and refinement done | {} |\n", ms(self.settled));
         s += &format!(
@@ -171,7 +186,7 @@ impl BenchOpen {
             ms(self.reanalysis)
         );
         s += &format!(
-            "\nlongest UI pass {:.1} ms ({}), longest frame CPU {:.1} ms, longest frame interval {:.0} ms, {} frames\n",
+            "\nlongest UI pass {:.1} ms ({}), longest frame CPU {:.1} ms, longest gap between frames {:.0} ms (the editor's own schedule: 250 ms at rest), {} frames\n",
             self.longest_ui.0.as_secs_f64() * 1e3,
             self.longest_ui.1,
             f64::from(self.longest_cpu) * 1e3,

@@ -131,24 +131,33 @@ impl eframe::App for NativeApp {
             return;
         }
         let cpu = frame.info().cpu_usage;
+        // `--bench-drag` drives the pointer every frame, so it asks for the
+        // next one; `--bench-open` leaves the frames to the editor (what a
+        // user with a still pointer gets) and asks only while it waits for
+        // the editor to settle and moves the object.
         let bench = if let Some(b) = &mut self.bench_open {
-            b.after_frame(&mut self.app, dt, cpu);
-            Some(bench_outcome(b.done(), b.timed_out(), || {
-                b.table(&self.app)
-            }))
+            let wants_frame = b.after_frame(&mut self.app, dt, cpu);
+            Some((
+                bench_outcome(b.done(), b.timed_out(), || b.table(&self.app)),
+                wants_frame,
+            ))
         } else if let Some(b) = &mut self.bench {
             b.after_frame(&mut self.app, dt, cpu);
-            Some(bench_outcome(b.done(), b.timed_out(), || {
-                b.table(self.app.display_size())
-            }))
+            Some((
+                bench_outcome(b.done(), b.timed_out(), || b.table(self.app.display_size())),
+                true,
+            ))
         } else {
             None
         };
-        if let Some(result) = bench {
+        if let Some((result, wants_frame)) = bench {
+            let finished = result.is_some();
             if let (Some(r), Ok(mut o)) = (result, self.outcome.lock()) {
                 *o = Some(r);
             }
-            ctx.request_repaint();
+            if wants_frame || finished {
+                ctx.request_repaint();
+            }
             return;
         }
         if let Some(path) = self.automation.screenshot.clone() {

@@ -155,6 +155,16 @@ impl Model {
         let builder = builder
             .with_optimization_level(GraphOptimizationLevel::Level3)
             .unwrap_or_else(|e| e.recover());
+        // No spin-waiting after a run: each session has its own thread pool,
+        // and on two cores its spinning threads took the time of the work
+        // that follows a network (resizes, the next stage, the UI). Measured
+        // with `--bench-open`: re-analysis 378-451 -> 251-272 ms, first edit
+        // 846-890 -> 599-647 ms; a lone forward pass is 0-30% slower.
+        let builder = builder
+            .with_intra_op_spinning(false)
+            .unwrap_or_else(|e| e.recover())
+            .with_inter_op_spinning(false)
+            .unwrap_or_else(|e| e.recover());
         let (mut builder, provider) = super::ep::register(builder);
         let session = builder.commit_from_memory(bytes).map_err(|e| invalid(&e))?;
         let inputs = session
