@@ -59,7 +59,9 @@ pub enum JobOutput {
         object: ObjectSource,
         intent: LoadIntent,
     },
-    Placed(Placed),
+    /// A placement's analysis and, for the CPU preview, its first pass
+    /// computed in the same job (the UI thread only uploads it).
+    Placed(Placed, Option<Box<super::app::FirstPreview>>),
     /// A display-resolution analysis of the placement a [`JobOutput::Placed`] showed.
     Refined(Placed),
     Exported(PathBuf),

@@ -51,6 +51,9 @@ mod preview;
 mod recovery;
 mod status;
 
+pub use preview::FirstPreview;
+use preview::FirstPreviewRequest;
+
 /// How the editor starts.
 #[derive(Clone)]
 pub struct EditorConfig {
@@ -273,6 +276,8 @@ pub struct EditorApp {
     gpu_shadow_stale: bool,
     /// The display-resolution preview computing off the UI thread, for this edit.
     display_pass: Option<(ShownKey, std::sync::mpsc::Receiver<preview::PreviewOut>)>,
+    /// The last placement's first CPU preview pass, made by its analysis job.
+    first_preview: Option<Box<FirstPreview>>,
     /// The display region where the layer textures differ from the scene's
     /// images (the object's crops and shadows since the scene was set).
     dirty: Option<Rect>,
@@ -372,6 +377,7 @@ impl EditorApp {
             shadow_cast: preview::ShadowCast::default(),
             gpu_shadow_stale: false,
             display_pass: None,
+            first_preview: None,
             dirty: None,
             config,
         }
@@ -393,6 +399,7 @@ impl EditorApp {
             || self.refinement_pending()
             || self.reshade_pending()
             || (self.shown.is_some() && !self.shown_full)
+            || self.display_pass.is_some()
             || self.shadow_casting()
             || self.gpu_shadow_stale
     }
@@ -866,7 +873,10 @@ impl EditorApp {
                 Ok(JobOutput::Object { object, intent }) => {
                     self.object_loaded(ctx, object, intent);
                 }
-                Ok(JobOutput::Placed(placed)) => self.set_placed(placed),
+                Ok(JobOutput::Placed(placed, preview)) => {
+                    self.set_placed(placed);
+                    self.first_preview = preview;
+                }
                 Ok(JobOutput::Refined(placed)) => {
                     // Shown when the worker answers for it; dropped if the object moved.
                     if self.placed.as_ref().map(|p| p.placement) == Some(placed.placement) {
@@ -1124,12 +1134,26 @@ impl EditorApp {
             JobKind::Refine => "Refining the object at display resolution",
             _ => "Analysing the object",
         };
+        // The CPU preview's first pass for the light this placement will
+        // be shown under (the estimate, unless the user's light stands).
+        let first =
+            (kind == JobKind::Place && self.gpu_target.is_none()).then(|| FirstPreviewRequest {
+                light: (!self.light_from_estimate).then_some(self.edit.light),
+                shadow: self.edit.shadow,
+                scale: self.cpu_preview_scale(),
+                lut: self.lut.clone(),
+            });
         let job = Job::spawn(name, session::PLACE_STAGES, self.ctx_clone(), move |jc| {
             let placed =
                 session::analyse_placed(jc, id, &scene, &object, p, &stages, &opts, working)?;
             Ok(match estimate {
                 Some(estimate) => JobOutput::Refined(Placed { estimate, ..placed }),
-                None => JobOutput::Placed(placed),
+                None => {
+                    let preview = first
+                        .and_then(|r| FirstPreview::compute(&placed, &scene, r))
+                        .map(Box::new);
+                    JobOutput::Placed(placed, preview)
+                }
             })
         });
         self.jobs.start(kind, job);

@@ -112,7 +112,15 @@ impl EditorApp {
                     let current = *k == key;
                     self.display_pass = None;
                     if current {
-                        self.show_display_pass(out);
+                        if out.scale < 1.0 {
+                            // A new placement's first pass at the panes'
+                            // scale; the display pass follows next frame.
+                            self.show_pane_pass(ctx, out);
+                            self.shown_full = false;
+                            ctx.request_repaint();
+                        } else {
+                            self.show_display_pass(out);
+                        }
                         self.shown = Some(key);
                         self.gpu_shadow_stale = false;
                         return;
@@ -156,30 +164,42 @@ impl EditorApp {
             return;
         }
         self.stats.preview_gpu = false;
-        let scale = if self.pane_scale < 0.9 {
-            self.pane_scale.max(0.05)
-        } else {
-            1.0
-        };
+        let scale = self.cpu_preview_scale();
+        // A placement that just landed (not a light edit): its first pass
+        // was made by its analysis job, or, if the edit changed since, runs
+        // on the thread pool like the display pass. On the UI thread it took
+        // 50-65 ms beside the refinement and the re-shade starting up.
+        let new_object = self.shown.map(|k| k.object_id) != Some(key.object_id);
+        if let Some(first) = self
+            .first_preview
+            .take()
+            .filter(|f| new_object && f.key == key && f.out.scale == scale)
+        {
+            let has_refined = first.out.has_refined;
+            if scale < 1.0 {
+                self.show_pane_pass(ctx, first.out);
+                self.shown_full = false;
+                self.display_pass = None;
+                if !live {
+                    self.spawn_display_pass(job);
+                }
+            } else {
+                self.display_pass = None;
+                self.show_display_pass(first.out);
+            }
+            self.shown_update(key, t0, has_refined);
+            return;
+        }
+        if new_object && !live {
+            if !self.display_pass.as_ref().is_some_and(|(k, _)| *k == key) {
+                self.spawn_pass(job, scale);
+            }
+            return;
+        }
         let out = job.run(scale, &self.lut);
         let has_refined = out.has_refined;
         if scale < 1.0 {
-            let opts = texture_options();
-            if !has_refined {
-                self.overlays.remove(&Layer::Refined);
-            }
-            let region = out.images.region;
-            for (layer, img) in out.layers() {
-                match self.overlays.get_mut(&layer) {
-                    Some(t) => t.set(img, opts),
-                    None => {
-                        let name = format!("{}-live", layer.texture_name());
-                        self.overlays
-                            .insert(layer, ctx.load_texture(name, img, opts));
-                    }
-                }
-            }
-            self.overlay_region = Some(region);
+            self.show_pane_pass(ctx, out);
             self.shown_full = false;
             // Any display pass in flight is for an older edit.
             self.display_pass = None;
@@ -256,17 +276,53 @@ impl EditorApp {
         (cast.ready.as_ref().and_then(|(_, s)| s.clone()), false)
     }
 
+    /// The scale of the CPU preview's pass: the panes' (1 when they show
+    /// the display resolution or nearly).
+    pub(super) fn cpu_preview_scale(&self) -> f32 {
+        if self.pane_scale < 0.9 {
+            self.pane_scale.max(0.05)
+        } else {
+            1.0
+        }
+    }
+
     /// Runs `job` at display resolution on the thread pool; the result is
     /// shown by [`Self::update_preview`] if the edit is still the same.
     fn spawn_display_pass(&mut self, job: PreviewJob) {
+        self.spawn_pass(job, 1.0);
+    }
+
+    /// Runs `job` at `scale` on the thread pool (the result lands in
+    /// [`Self::update_preview`], shown if the edit is still the same).
+    fn spawn_pass(&mut self, job: PreviewJob, scale: f32) {
         let (tx, rx) = std::sync::mpsc::channel();
         let lut = self.lut.clone();
         let repaint = self.ctx_clone();
         self.display_pass = Some((job.key, rx));
         rayon::spawn(move || {
-            let _ = tx.send(job.run(1.0, &lut));
+            let _ = tx.send(job.run(scale, &lut));
             repaint.request();
         });
+    }
+
+    /// Shows a pane-scale preview over the layer textures (the overlays).
+    fn show_pane_pass(&mut self, ctx: &egui::Context, out: PreviewOut) {
+        let opts = texture_options();
+        if !out.has_refined {
+            self.overlays.remove(&Layer::Refined);
+        }
+        let region = out.images.region;
+        for (layer, img) in out.layers() {
+            match self.overlays.get_mut(&layer) {
+                Some(t) => t.set(img, opts),
+                None => {
+                    let name = format!("{}-live", layer.texture_name());
+                    self.overlays
+                        .insert(layer, ctx.load_texture(name, img, opts));
+                }
+            }
+        }
+        self.overlay_region = Some(region);
     }
 
     /// Writes a display-resolution preview into the layer textures.
@@ -376,8 +432,61 @@ pub(super) struct PreviewJob {
     old_shadow: Option<Rect>,
 }
 
+/// What a placement's analysis job needs to make its first CPU preview pass.
+pub(super) struct FirstPreviewRequest {
+    /// The light it will be shown under; `None`: the placement's estimate.
+    pub(super) light: Option<LightEdit>,
+    pub(super) shadow: ShadowSettings,
+    pub(super) scale: f32,
+    pub(super) lut: SrgbLut,
+}
+
+/// A placement's first CPU preview pass, made off the UI thread by its
+/// analysis job and shown when the editor shows that placement under that
+/// light (nothing harmonized or re-shaded yet: those land later).
+pub struct FirstPreview {
+    key: ShownKey,
+    out: PreviewOut,
+}
+
+impl FirstPreview {
+    /// The pass `request` asks for over `placed` (`None` without the scene's base images).
+    pub(super) fn compute(
+        placed: &Placed,
+        scene: &SceneData,
+        request: FirstPreviewRequest,
+    ) -> Option<Self> {
+        let light = request
+            .light
+            .unwrap_or_else(|| LightEdit::from_light(&placed.estimate));
+        let job = PreviewJob {
+            key: ShownKey {
+                object_id: placed.id,
+                light,
+                albedo_gen: 0,
+                refined_gen: 0,
+                shadow: request.shadow,
+            },
+            analysis: Arc::clone(&placed.analysis),
+            albedo: None,
+            refined: None,
+            shading_gain: placed.shading_gain,
+            shadow: placed.shadow.as_ref().ok().map(Arc::clone),
+            display: (scene.display.width(), scene.display.height()),
+            base_composite: Arc::clone(scene.images.get(&Layer::Original)?),
+            base_shading: Arc::clone(scene.images.get(&Layer::Shading)?),
+            // Showing a placement restores the last one's region, shadow included.
+            old_shadow: None,
+        };
+        let out = job.run(request.scale, &request.lut);
+        Some(Self { key: job.key, out })
+    }
+}
+
 /// One live-preview update's images and the shadow region they hold.
 pub(super) struct PreviewOut {
+    /// The scale the images were computed at (1: display resolution).
+    scale: f32,
     images: render::RegionImages,
     shadow: Option<Rect>,
     has_refined: bool,
@@ -483,6 +592,7 @@ impl PreviewJob {
             )
         };
         PreviewOut {
+            scale,
             images,
             shadow: shadow.map(|s| s.extent),
             has_refined: refined.is_some(),
