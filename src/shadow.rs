@@ -592,6 +592,55 @@ pub struct ShadowLayer {
     pub darkening: Rgb,
 }
 
+/// One composite row of a [`ShadowLayer`], for sampling it pixel by pixel.
+pub struct ShadowRow<'a> {
+    /// The layer's `rect.x`.
+    x0: usize,
+    /// The layer's extent's columns `[start, end)`.
+    extent: (usize, usize),
+    w: usize,
+    sx: f32,
+    fy: f32,
+    m: [&'a [f32]; 2],
+    d: [&'a [[f32; 3]]; 2],
+}
+
+impl ShadowRow<'_> {
+    /// The darkening at column `x` (bilinear); `None` where the shadow does not reach.
+    #[inline]
+    #[must_use]
+    pub fn at(&self, x: usize) -> Option<[f32; 3]> {
+        if x < self.extent.0 || x >= self.extent.1 {
+            return None;
+        }
+        let (w, fy) = (self.w, self.fy);
+        let gx = ((x - self.x0) as f32 + 0.5) * self.sx - 0.5;
+        let i0f = gx.floor();
+        let fx = gx - i0f;
+        let i0 = (i0f.clamp(0.0, (w - 1) as f32)) as usize;
+        let i1 = ((i0f + 1.0).clamp(0.0, (w - 1) as f32)) as usize;
+        let [m0, m1] = self.m;
+        let [d0, d1] = self.d;
+        let taps = [
+            (i0, m0, d0, (1.0 - fx) * (1.0 - fy)),
+            (i1, m0, d0, fx * (1.0 - fy)),
+            (i0, m1, d1, (1.0 - fx) * fy),
+            (i1, m1, d1, fx * fy),
+        ];
+        let mut matte = 0.0f32;
+        let mut out = [0.0f32; 3];
+        for (i, m, d, wgt) in taps {
+            if m[i] > 0.0 {
+                matte += wgt * m[i];
+                for c in 0..3 {
+                    out[c] += wgt * d[i][c];
+                }
+            }
+        }
+        (matte >= MATTE_EPS).then_some(out)
+    }
+}
+
 impl ShadowLayer {
     /// Grid cells per composite pixel (x, y).
     fn grid_scale(&self) -> (f32, f32) {
@@ -606,14 +655,12 @@ impl ShadowLayer {
     #[inline]
     #[must_use]
     pub fn darkening_at(&self, x: usize, y: usize) -> Option<[f32; 3]> {
-        let mut out = None;
-        self.for_each_in_row(y, x, x + 1, |_, d| out = Some(d));
-        out
+        self.row(y)?.at(x)
     }
 
     /// Calls `f(x, darkening)` for each composite pixel of row `y` in
     /// `x0..x1` the shadow reaches: [`ShadowLayer::darkening_at`] with the
-    /// bilinear weights computed once per row and column (the preview's path).
+    /// bilinear weights computed once per row (the preview's path).
     pub fn for_each_in_row(
         &self,
         y: usize,
@@ -621,13 +668,23 @@ impl ShadowLayer {
         x1: usize,
         mut f: impl FnMut(usize, [f32; 3]),
     ) {
+        let Some(row) = self.row(y) else { return };
+        let e = self.extent;
+        for x in x0.max(e.x)..x1.min(e.x + e.width) {
+            if let Some(d) = row.at(x) {
+                f(x, d);
+            }
+        }
+    }
+
+    /// Row `y`'s sampler (its two grid rows and vertical weight), `None`
+    /// where the shadow does not reach the row.
+    #[inline]
+    #[must_use]
+    pub fn row(&self, y: usize) -> Option<ShadowRow<'_>> {
         let (r, e) = (self.rect, self.extent);
         if y < e.y || y >= e.y + e.height {
-            return;
-        }
-        let (x0, x1) = (x0.max(e.x), x1.min(e.x + e.width));
-        if x1 <= x0 {
-            return;
+            return None;
         }
         let (w, h) = (self.matte.width, self.matte.height);
         let (sx, sy) = self.grid_scale();
@@ -636,40 +693,21 @@ impl ShadowLayer {
         let fy = gy - j0f;
         let j0 = (j0f.clamp(0.0, (h - 1) as f32)) as usize;
         let j1 = ((j0f + 1.0).clamp(0.0, (h - 1) as f32)) as usize;
-        let (m0, m1) = (
-            &self.matte.data[j0 * w..(j0 + 1) * w],
-            &self.matte.data[j1 * w..(j1 + 1) * w],
-        );
-        let (d0, d1) = (
-            &self.darkening.data[j0 * w..(j0 + 1) * w],
-            &self.darkening.data[j1 * w..(j1 + 1) * w],
-        );
-        for x in x0..x1 {
-            let gx = ((x - r.x) as f32 + 0.5) * sx - 0.5;
-            let i0f = gx.floor();
-            let fx = gx - i0f;
-            let i0 = (i0f.clamp(0.0, (w - 1) as f32)) as usize;
-            let i1 = ((i0f + 1.0).clamp(0.0, (w - 1) as f32)) as usize;
-            let taps = [
-                (i0, m0, d0, (1.0 - fx) * (1.0 - fy)),
-                (i1, m0, d0, fx * (1.0 - fy)),
-                (i0, m1, d1, (1.0 - fx) * fy),
-                (i1, m1, d1, fx * fy),
-            ];
-            let mut matte = 0.0f32;
-            let mut out = [0.0f32; 3];
-            for (i, m, d, wgt) in taps {
-                if m[i] > 0.0 {
-                    matte += wgt * m[i];
-                    for c in 0..3 {
-                        out[c] += wgt * d[i][c];
-                    }
-                }
-            }
-            if matte >= MATTE_EPS {
-                f(x, out);
-            }
-        }
+        Some(ShadowRow {
+            x0: r.x,
+            extent: (e.x, e.x + e.width),
+            w,
+            sx,
+            fy,
+            m: [
+                &self.matte.data[j0 * w..(j0 + 1) * w],
+                &self.matte.data[j1 * w..(j1 + 1) * w],
+            ],
+            d: [
+                &self.darkening.data[j0 * w..(j0 + 1) * w],
+                &self.darkening.data[j1 * w..(j1 + 1) * w],
+            ],
+        })
     }
 
     /// The occlusion at composite pixel `(x, y)` (bilinear; 0 outside).

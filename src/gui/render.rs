@@ -64,8 +64,9 @@ pub struct PreviewPixels {
 /// relighting.
 struct Relighter<'a> {
     object: &'a ObjectAnalysis,
-    light: &'a LightEdit,
     l: crate::light::Light,
+    /// `light`'s colours at unit luminance, once per pass (not per pixel).
+    colors: crate::light::LightColors,
     harmonized: &'a Rgb,
     refined: Option<&'a Plane>,
     shading_gain: f32,
@@ -84,8 +85,8 @@ impl<'a> Relighter<'a> {
     ) -> Self {
         Self {
             object,
-            light,
             l: light.light(),
+            colors: light.colors(),
             harmonized,
             refined,
             shading_gain,
@@ -109,7 +110,7 @@ impl<'a> Relighter<'a> {
             let t = if self.white {
                 [1.0; 3]
             } else {
-                self.light.tint(d, l.ambient)
+                crate::light::tint(self.colors, d, l.ambient)
             };
             let c = composite_tint(a, t, object.intrinsic.tint_at(i));
             let hc = self.harmonized.data[i];
@@ -363,6 +364,7 @@ pub fn preview_scaled(
     fill_region(region, [ow, oh], |oy, [crow, srow, lrow, hrow]| {
         let y = region.y + (((oy as f32 + 0.5) * sy) as usize).min(region.height.saturating_sub(1));
         let in_crop_row = y >= crop.y && y < crop.y + crop.height;
+        let shadow_row = shadow.and_then(|sh| sh.row(y));
         for (o, &x) in cols.iter().enumerate() {
             let j = y * bw + x;
             if let (Some(&c), Some(&s)) = (base.composite.pixels.get(j), base.shading.pixels.get(j))
@@ -382,7 +384,7 @@ pub fn preview_scaled(
                     lrow[o] = Color32::from_gray(gl);
                 }
             }
-            if let Some(d) = shadow.and_then(|sh| sh.darkening_at(x, y)) {
+            if let Some(d) = shadow_row.as_ref().and_then(|r| r.at(x)) {
                 let px = [&mut crow[o], &mut srow[o], &mut lrow[o], &mut hrow[o]];
                 darken(px, d, a, &decode, lut);
             }

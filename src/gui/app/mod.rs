@@ -54,6 +54,15 @@ mod status;
 pub use preview::FirstPreview;
 use preview::FirstPreviewRequest;
 
+/// The live preview's thread pool: one thread per core, named.
+fn preview_pool() -> Option<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(std::thread::available_parallelism().map_or(2, usize::from))
+        .thread_name(|i| format!("relight: preview {i}"))
+        .build()
+        .ok()
+}
+
 /// How the editor starts.
 #[derive(Clone)]
 pub struct EditorConfig {
@@ -245,6 +254,10 @@ pub struct EditorApp {
     /// The light as last taken from an estimate (None: from a project, the user's).
     estimated_light: Option<LightEdit>,
     lut: SrgbLut,
+    /// Threads of the live preview's per-frame pass (`None`: the global
+    /// pool). Its own, so a drag frame does not queue behind the global
+    /// pool's background work (the re-shader's resizes, a refinement).
+    preview_pool: Option<rayon::ThreadPool>,
     composite_at: Option<Placement2d>,
     sphere_rect: Option<ERect>,
     drag: Option<DragMode>,
@@ -359,6 +372,7 @@ impl EditorApp {
             light_from_estimate: true,
             estimated_light: None,
             lut: SrgbLut::default(),
+            preview_pool: preview_pool(),
             composite_at: None,
             sphere_rect: None,
             drag: None,

@@ -196,7 +196,10 @@ impl EditorApp {
             }
             return;
         }
-        let out = job.run(scale, &self.lut);
+        let out = match &self.preview_pool {
+            Some(pool) => pool.install(|| job.run(scale, &self.lut)),
+            None => job.run(scale, &self.lut),
+        };
         let has_refined = out.has_refined;
         if scale < 1.0 {
             self.show_pane_pass(ctx, out);
