@@ -388,6 +388,33 @@ fn sliders_change_ambient_and_strength() {
     assert_eq!(h.state().light_origin(), LightOrigin::Estimated);
 }
 
+/// A placement's first preview comes with its analysis (`FirstPreview`):
+/// the frame that takes the analysed object in already shows it relit, with
+/// no frame of the naive paste in between.
+#[test]
+fn a_placement_is_shown_relit_in_the_frame_its_analysis_lands() {
+    let mut h = harness(EditorApp::new(config()));
+    let t0 = Instant::now();
+    loop {
+        h.step();
+        if h.state().analysed_at_display_resolution().is_some() {
+            assert!(
+                h.state().is_editable(),
+                "the analysis landed without its preview"
+            );
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(180),
+            "never analysed: {:?}",
+            h.state().errors()
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    settle(&mut h);
+    assert!(h.state().is_ready() && h.state().errors().is_empty());
+}
+
 #[test]
 fn dragging_the_object_moves_it_and_reanalyses() {
     let mut h = demo_harness();
