@@ -176,11 +176,7 @@ fn paste_in(
             mask.set(x, y, scaled_mask.get(sx, sy).clamp(0.0, 1.0));
         }
     }
-    let mut out = if region.width == bg.width() && region.height == bg.height() {
-        bg.clone()
-    } else {
-        bg.crop(region)
-    };
+    let mut out = bg.crop(region);
     out.modify_linear(local, transfer, |x, y, p| {
         let a = mask.get(x, y);
         if a <= 0.0 {

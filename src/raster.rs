@@ -116,9 +116,12 @@ impl Raster {
     }
 
     /// The pixels of `rect` (which must lie inside the image) as a raster of
-    /// the same storage type.
+    /// the same storage type (a plain copy when `rect` is the whole image).
     #[must_use]
     pub fn crop(&self, rect: Rect) -> Raster {
+        if (rect.x, rect.y, rect.width, rect.height) == (0, 0, self.width(), self.height()) {
+            return self.clone();
+        }
         let (x, y, w, h) = (
             rect.x as u32,
             rect.y as u32,

@@ -68,10 +68,11 @@ impl BenchOpen {
         }
     }
 
-    /// Records when the models finished loading (the stages the editor starts with).
+    /// Records when the models finished loading (the stages the editor
+    /// starts with), if known.
     #[must_use]
-    pub fn with_models_loaded(mut self, at: Instant) -> Self {
-        self.models_loaded = Some(at);
+    pub fn with_models_loaded(mut self, at: Option<Instant>) -> Self {
+        self.models_loaded = at;
         self
     }
 

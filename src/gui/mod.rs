@@ -249,13 +249,9 @@ pub fn run_native(
     let native = NativeApp {
         app,
         bench: automation.bench_drag.then(bench::BenchDrag::default),
-        bench_open: automation.bench_open.map(|t| {
-            let b = bench_open::BenchOpen::new(t);
-            match automation.stages_ready {
-                Some(r) => b.with_models_loaded(r),
-                None => b,
-            }
-        }),
+        bench_open: automation
+            .bench_open
+            .map(|t| bench_open::BenchOpen::new(t).with_models_loaded(automation.stages_ready)),
         automation,
         ready_frames: 0,
         screenshot_requested: false,

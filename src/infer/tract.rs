@@ -7,10 +7,9 @@
 //! its fast convolution kernels: the shipped re-shader runs ~4x faster
 //! (`relight models --bench`, release, 2 cores: 156 → 40 ms at 256², 772 →
 //! 168 ms at 512², 4.1 s → 0.86 s at 1024²), and a plan takes ~30 ms to build. So tract-backend
-//! models are loaded here (the same tract that `ort-tract` wraps, the same
-//! version; since 2026-12-17 relight links `tract-onnx` alone, as
-//! ort-tract's only remaining use was a version string, and it pulled
-//! tract-transformers into every build) and a plan is built the first time a shape is run; the
+//! models are loaded here with `tract-onnx` itself (relight no longer links
+//! `ort-tract`: it only gave a version string and pulled
+//! tract-transformers into every build), and a plan is built the first time a shape is run; the
 //! [`MAX_PLANS`] most recently used are kept. The symbolic plan, built at
 //! load, is what checks the model (unsupported operators, shapes that do
 //! not infer) and serves any shape whose concrete plan fails to build.

@@ -70,24 +70,21 @@ impl EditorApp {
                 && r.reshading == self.edit.reshading
         });
         let albedo = self.albedo.as_ref().filter(|a| a.0 == p.id);
-        Some(PreviewJob {
-            key: ShownKey {
-                object_id: p.id,
-                light: self.edit.light,
-                albedo_gen: albedo.map_or(0, |a| a.1),
-                refined_gen: refined.map_or(0, |r| r.generation),
-                shadow: self.edit.shadow,
-            },
-            analysis: Arc::clone(&p.analysis),
-            albedo: albedo.map(|a| Arc::clone(&a.2)),
-            refined: refined.map(|r| Arc::clone(&r.shading)),
-            shading_gain: p.shading_gain,
-            shadow: p.shadow.as_ref().ok().map(Arc::clone),
-            display: (scene.display.width(), scene.display.height()),
-            base_composite: Arc::clone(scene.images.get(&Layer::Original)?),
-            base_shading: Arc::clone(scene.images.get(&Layer::Shading)?),
-            old_shadow: self.shadow_rect,
-        })
+        let key = ShownKey {
+            object_id: p.id,
+            light: self.edit.light,
+            albedo_gen: albedo.map_or(0, |a| a.1),
+            refined_gen: refined.map_or(0, |r| r.generation),
+            shadow: self.edit.shadow,
+        };
+        PreviewJob::new(
+            key,
+            p,
+            scene,
+            albedo.map(|a| Arc::clone(&a.2)),
+            refined.map(|r| Arc::clone(&r.shading)),
+            self.shadow_rect,
+        )
     }
 
     /// The fast path: when the light, the albedo or the refined shading
@@ -170,35 +167,22 @@ impl EditorApp {
         // on the thread pool like the display pass. On the UI thread it took
         // 50-65 ms beside the refinement and the re-shade starting up.
         let new_object = self.shown.map(|k| k.object_id) != Some(key.object_id);
-        if let Some(first) = self
+        let first = self
             .first_preview
             .take()
-            .filter(|f| new_object && f.key == key && f.out.scale == scale)
-        {
-            let has_refined = first.out.has_refined;
-            if scale < 1.0 {
-                self.show_pane_pass(ctx, first.out);
-                self.shown_full = false;
-                self.display_pass = None;
-                if !live {
-                    self.spawn_display_pass(job);
+            .filter(|f| new_object && f.key == key && f.out.scale == scale);
+        let out = match first {
+            Some(first) => first.out,
+            None if new_object && !live => {
+                if !self.display_pass.as_ref().is_some_and(|(k, _)| *k == key) {
+                    self.spawn_pass(job, scale);
                 }
-            } else {
-                self.display_pass = None;
-                self.show_display_pass(first.out);
+                return;
             }
-            self.shown_update(key, t0, has_refined);
-            return;
-        }
-        if new_object && !live {
-            if !self.display_pass.as_ref().is_some_and(|(k, _)| *k == key) {
-                self.spawn_pass(job, scale);
-            }
-            return;
-        }
-        let out = match &self.preview_pool {
-            Some(pool) => pool.install(|| job.run(scale, &self.lut)),
-            None => job.run(scale, &self.lut),
+            None => match &self.preview_pool {
+                Some(pool) => pool.install(|| job.run(scale, &self.lut)),
+                None => job.run(scale, &self.lut),
+            },
         };
         let has_refined = out.has_refined;
         if scale < 1.0 {
@@ -462,25 +446,15 @@ impl FirstPreview {
         let light = request
             .light
             .unwrap_or_else(|| LightEdit::from_light(&placed.estimate));
-        let job = PreviewJob {
-            key: ShownKey {
-                object_id: placed.id,
-                light,
-                albedo_gen: 0,
-                refined_gen: 0,
-                shadow: request.shadow,
-            },
-            analysis: Arc::clone(&placed.analysis),
-            albedo: None,
-            refined: None,
-            shading_gain: placed.shading_gain,
-            shadow: placed.shadow.as_ref().ok().map(Arc::clone),
-            display: (scene.display.width(), scene.display.height()),
-            base_composite: Arc::clone(scene.images.get(&Layer::Original)?),
-            base_shading: Arc::clone(scene.images.get(&Layer::Shading)?),
-            // Showing a placement restores the last one's region, shadow included.
-            old_shadow: None,
+        let key = ShownKey {
+            object_id: placed.id,
+            light,
+            albedo_gen: 0,
+            refined_gen: 0,
+            shadow: request.shadow,
         };
+        // Showing a placement restores the last one's region, shadow included.
+        let job = PreviewJob::new(key, placed, scene, None, None, None)?;
         let out = job.run(request.scale, &request.lut);
         Some(Self { key: job.key, out })
     }
@@ -513,6 +487,31 @@ impl PreviewOut {
 }
 
 impl PreviewJob {
+    /// The update `key` names for `placed` over `scene`'s base images
+    /// (`None` without them), with the harmonized albedo and the refined
+    /// shading when current, and the shadow region the textures hold.
+    fn new(
+        key: ShownKey,
+        placed: &Placed,
+        scene: &SceneData,
+        albedo: Option<Arc<AlbedoResult>>,
+        refined: Option<Arc<Plane>>,
+        old_shadow: Option<Rect>,
+    ) -> Option<Self> {
+        Some(Self {
+            key,
+            analysis: Arc::clone(&placed.analysis),
+            albedo,
+            refined,
+            shading_gain: placed.shading_gain,
+            shadow: placed.shadow.as_ref().ok().map(Arc::clone),
+            display: (scene.display.width(), scene.display.height()),
+            base_composite: Arc::clone(scene.images.get(&Layer::Original)?),
+            base_shading: Arc::clone(scene.images.get(&Layer::Shading)?),
+            old_shadow,
+        })
+    }
+
     /// The shadow from the same library code as the export, on a grid that
     /// shrinks with the preview's scale.
     fn cast_shadow(&self, scale: f32) -> Option<ShadowLayer> {
