@@ -166,7 +166,7 @@ impl AlbedoControls {
         object: &crate::pipeline::ObjectAnalysis,
     ) -> (crate::pipeline::AlbedoResult, Option<crate::Error>) {
         let (estimate, error) =
-            match crate::pipeline::auto_albedo_edit(harmonizer, object, self.auto_strength) {
+            match crate::pipeline::auto_albedo_edit(harmonizer, object, self.auto_strength, None) {
                 Ok(e) => (e, None),
                 Err(e) => (AlbedoEdit::default(), Some(e)),
             };

@@ -202,6 +202,86 @@ pub fn estimate_edit(
     edit
 }
 
+/// Which parts of an [`AlbedoEdit`] an automatic estimate may set; the
+/// others stay at the identity (`relight harmonize --albedo-parts`). The
+/// default is the harmonizer's ([`AlbedoHarmonizer::default_parts`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct AlbedoParts {
+    pub white_balance: bool,
+    pub curve: bool,
+    pub exposure: bool,
+    pub saturation: bool,
+}
+
+impl AlbedoParts {
+    /// Every part: the statistics match of the classical pipeline.
+    pub const ALL: Self = Self {
+        white_balance: true,
+        curve: true,
+        exposure: true,
+        saturation: true,
+    };
+    /// No part: the estimate is the identity.
+    pub const NONE: Self = Self {
+        white_balance: false,
+        curve: false,
+        exposure: false,
+        saturation: false,
+    };
+
+    /// Parses `all`, `none` or a comma-separated list of `white-balance`,
+    /// `curve`, `exposure` and `saturation`.
+    pub fn parse(text: &str) -> Result<Self> {
+        let text = text.trim();
+        match text {
+            "all" => return Ok(Self::ALL),
+            "none" => return Ok(Self::NONE),
+            _ => {}
+        }
+        let mut p = Self::NONE;
+        for part in text.split(',').map(str::trim) {
+            match part {
+                "white-balance" | "wb" => p.white_balance = true,
+                "curve" => p.curve = true,
+                "exposure" => p.exposure = true,
+                "saturation" => p.saturation = true,
+                other => {
+                    return Err(crate::Error::Invalid(format!(
+                        "albedo parts: unknown part {other:?} (expected all, none, or a list of \
+                         white-balance, curve, exposure, saturation)"
+                    )))
+                }
+            }
+        }
+        Ok(p)
+    }
+
+    /// `edit` with the parts not selected set back to the identity.
+    #[must_use]
+    pub fn restrict(self, edit: AlbedoEdit) -> AlbedoEdit {
+        let id = AlbedoEdit::default();
+        AlbedoEdit {
+            white_balance: if self.white_balance {
+                edit.white_balance
+            } else {
+                id.white_balance
+            },
+            curve: if self.curve { edit.curve } else { id.curve },
+            exposure: if self.exposure {
+                edit.exposure
+            } else {
+                id.exposure
+            },
+            saturation: if self.saturation {
+                edit.saturation
+            } else {
+                id.saturation
+            },
+            pivot: edit.pivot,
+        }
+    }
+}
+
 /// Applies `edit` to one linear albedo value; the result is clamped to \[0,1\].
 #[inline]
 #[must_use]
@@ -235,6 +315,14 @@ pub trait AlbedoHarmonizer: Send + Sync {
     /// crop's albedo `albedo` (linear RGB), moved `strength` in \[0,1\] of the
     /// way from the identity.
     fn estimate(&self, albedo: &Rgb, mask: &Plane, strength: f32) -> Result<AlbedoEdit>;
+    /// The parts of its estimate that apply unless the user names them, for
+    /// a decomposition with RGB shading (`rgb_shading`: the light's colour is
+    /// in the shading) or grey shading. Default: all of them (a network's
+    /// estimate is applied whole).
+    fn default_parts(&self, rgb_shading: bool) -> AlbedoParts {
+        let _ = rgb_shading;
+        AlbedoParts::ALL
+    }
 }
 
 /// Closed-form statistics matching of the object's albedo against its
@@ -251,12 +339,60 @@ impl AlbedoHarmonizer for StatisticsHarmonizer {
         let surround = mask.map(|m| if m <= 0.0 { 1.0 } else { 0.0 });
         Ok(estimate_edit(albedo, mask, albedo, &surround, strength))
     }
+
+    /// With RGB shading (the learned decomposition) none: the light's colour
+    /// is already out of the albedo, and moving the object's level, contrast
+    /// or colour toward its surroundings only made held-out composites worse,
+    /// with or without a camera change on the object
+    /// (`training/composite_eval.py`, README "Albedo harmonization"). With
+    /// grey shading (classical Retinex), whose albedo keeps the light's
+    /// colour, all of them.
+    fn default_parts(&self, rgb_shading: bool) -> AlbedoParts {
+        if rgb_shading {
+            AlbedoParts::NONE
+        } else {
+            AlbedoParts::ALL
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn albedo_parts_parse_by_name_and_restrict_an_edit_to_those_parts() {
+        assert_eq!(AlbedoParts::parse("all").unwrap(), AlbedoParts::ALL);
+        assert_eq!(AlbedoParts::parse(" none ").unwrap(), AlbedoParts::NONE);
+        let p = AlbedoParts::parse("exposure, curve").unwrap();
+        assert_eq!(
+            p,
+            AlbedoParts {
+                exposure: true,
+                curve: true,
+                ..AlbedoParts::NONE
+            }
+        );
+        let err = AlbedoParts::parse("exposure,hue").unwrap_err().to_string();
+        assert!(err.contains("\"hue\""), "{err}");
+        assert!(AlbedoParts::parse("").is_err());
+        let e = AlbedoEdit {
+            white_balance: [1.2, 0.9, 1.1],
+            curve: 0.7,
+            exposure: -0.5,
+            saturation: 1.3,
+            pivot: 0.3,
+        };
+        let r = p.restrict(e);
+        assert_eq!((r.curve, r.exposure), (0.7, -0.5));
+        assert_eq!((r.white_balance, r.saturation), ([1.0; 3], 1.0));
+        assert_eq!(AlbedoParts::ALL.restrict(e), e);
+        assert_eq!(
+            AlbedoParts::NONE.restrict(e).curve,
+            AlbedoEdit::default().curve
+        );
+    }
 
     #[test]
     fn an_edit_parses_alone_or_from_a_layer_record_and_bad_numbers_are_errors() {

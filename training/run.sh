@@ -21,6 +21,9 @@
 #                              the re-shader fine-tuned on inputs built with the learned layers
 #                              (assets/models/reshade.onnx from the previous one; RESHADE_INIT
 #                              names another start; MODEL_CARD.md)
+#   training/run.sh setup render-held-out eval-albedo
+#                              the albedo harmonization's default parts (composite_eval.py,
+#                              photo_compare.py; README "Albedo harmonization")
 #
 # Environment: SCENES (default 400: scene ids 0..SCENES-1), SPP (64), MINUTES (training
 # minutes for this call, default 50), RELIGHT_BIN (default target/release/relight, then
@@ -105,6 +108,17 @@ eval_reshade_layers() {
   nice -n 19 "$PY" training/real_check.py assets/models/reshade.onnx --level-band 0.15 \
     --json training/real_check_results_guarded.json
 }
+# The albedo harmonization's parts on held-out composites, with and without a camera change
+# on the object (README "Albedo harmonization"), and the shared photos side by side.
+eval_albedo() {
+  for split in select test; do
+    nice -n 19 "$PY" training/composite_eval.py --split $split --json training/composite_eval_$split.json \
+      --variant "default=" --variant "previous=--albedo-parts exposure,curve" \
+      --variant "all=--albedo-parts all" --variant "exposure=--albedo-parts exposure"
+  done
+  nice -n 19 "$PY" training/photo_compare.py --a "--albedo-parts exposure,curve" --b "" \
+    --out training/data/photos_albedo
+}
 shadow_eval() {
   for split in select test; do
     nice -n 19 "$PY" training/shadow_eval.py --split $split --json training/shadow_eval_$split.json
@@ -118,7 +132,7 @@ for s in "${steps[@]}"; do
   case $s in
     setup) setup ;; render) render ;; prepare) prepare ;; train) train ;;
     export) export_ ;; eval) eval_ ;;
-    render-held-out) render_held_out ;; shadow-eval) shadow_eval ;;
+    render-held-out) render_held_out ;; shadow-eval) shadow_eval ;; eval-albedo) eval_albedo ;;
     render-layers) render_layers ;; render-layers-held-out) render_layers_held_out ;;
     train-layers) train_layers ;; export-layers) export_layers ;; eval-layers) eval_layers ;;
     photos-layers) photos_layers ;; light-fit-check) light_fit_check ;;

@@ -147,6 +147,13 @@ pub struct AlbedoArgs {
     /// background's (white balance, tone curve, exposure, saturation).
     #[arg(long, value_name = "K", default_value_t = 0.5, value_parser = parse_unit)]
     pub albedo_strength: f32,
+    /// Which parts of the edit the automatic estimate sets: all, none, or a
+    /// list of white-balance, curve, exposure, saturation. Default for the
+    /// built-in estimate: none with the learned intrinsic layers (the light's
+    /// colour is in their shading, so the object keeps its own albedo), all
+    /// with classical ones; an albedo network's estimate applies whole.
+    #[arg(long, value_name = "PARTS", value_parser = parse_albedo_parts, conflicts_with_all = ["no_albedo", "albedo_edit"])]
+    pub albedo_parts: Option<relight::harmonize::AlbedoParts>,
     /// Leave the object's albedo unchanged (relight only).
     #[arg(long)]
     pub no_albedo: bool,
@@ -372,6 +379,10 @@ fn parse_unit(s: &str) -> Result<f32, String> {
     } else {
         Err(format!("{v} must be in [0, 1]"))
     }
+}
+
+fn parse_albedo_parts(s: &str) -> Result<relight::harmonize::AlbedoParts, String> {
+    relight::harmonize::AlbedoParts::parse(s).map_err(|e| e.to_string())
 }
 
 fn parse_softness(s: &str) -> Result<f32, String> {

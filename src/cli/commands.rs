@@ -136,6 +136,7 @@ fn albedo_mode(a: &AlbedoArgs) -> Result<AlbedoMode> {
     } else {
         AlbedoMode::Auto {
             strength: a.albedo_strength,
+            parts: a.albedo_parts,
         }
     })
 }

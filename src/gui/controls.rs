@@ -184,7 +184,11 @@ fn albedo_ui(
     actions: &mut Vec<ControlAction>,
 ) {
     ui.checkbox(&mut a.auto, "Automatic harmonization")
-        .on_hover_text("Match the object's albedo statistics to its surroundings'");
+        .on_hover_text(
+            "Match the object's albedo statistics to its surroundings'. With the learned layers \
+             the built-in estimate leaves the albedo as it is (the light's colour is in the \
+             shading); with classical layers, or an albedo network, it applies",
+        );
     ui.add_enabled(
         a.auto,
         Slider::new(&mut a.auto_strength, 0.0..=1.0).text("Auto strength"),

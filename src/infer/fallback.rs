@@ -8,8 +8,7 @@ use std::sync::{Arc, Mutex};
 use crate::buffer::{Normals, Plane, Rgb};
 use crate::depth::DepthEstimator;
 use crate::error::Result;
-use crate::harmonize::AlbedoEdit;
-use crate::harmonize::AlbedoHarmonizer;
+use crate::harmonize::{AlbedoEdit, AlbedoHarmonizer, AlbedoParts};
 use crate::intrinsic::{Intrinsic, IntrinsicEstimator};
 use crate::normals::NormalsEstimator;
 use crate::reshade::{ReshadeInput, Reshader};
@@ -131,6 +130,12 @@ impl AlbedoHarmonizer for Fallback<dyn AlbedoHarmonizer> {
             self.note(&e, self.builtin.name());
             self.builtin.estimate(albedo, mask, strength)
         })
+    }
+
+    /// The primary's (when it fails, its fallback's estimate is restricted
+    /// to the same parts).
+    fn default_parts(&self, rgb_shading: bool) -> AlbedoParts {
+        self.primary.default_parts(rgb_shading)
     }
 }
 

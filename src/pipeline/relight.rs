@@ -11,7 +11,7 @@ use crate::buffer::{Normals, Plane, Rgb};
 use crate::color::Transfer;
 use crate::compose::{blend_rgb, recombine};
 use crate::error::{Error, Result};
-use crate::harmonize::{apply_edit_image, AlbedoEdit, AlbedoHarmonizer};
+use crate::harmonize::{apply_edit_image, AlbedoEdit, AlbedoHarmonizer, AlbedoParts};
 use crate::light::{Light, LightColors, LightOrigin};
 use crate::output::{apply_change, change_ratio, ObjectChange};
 use crate::raster::Raster;
@@ -24,8 +24,14 @@ use super::{ObjectAnalysis, Options, SceneAnalysis, Stages};
 /// How the object's albedo is edited.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum AlbedoMode {
-    /// Estimated from statistics, moved `strength` in \[0,1\] of the way.
-    Auto { strength: f32 },
+    /// Estimated from statistics, moved `strength` in \[0,1\] of the way,
+    /// setting only `parts` of the edit (`None`: the decomposition's default,
+    /// [`AlbedoParts::default_for`]).
+    Auto {
+        strength: f32,
+        #[serde(default)]
+        parts: Option<AlbedoParts>,
+    },
     /// Set by hand.
     Manual(AlbedoEdit),
     /// Unchanged.
@@ -34,7 +40,10 @@ pub enum AlbedoMode {
 
 impl Default for AlbedoMode {
     fn default() -> Self {
-        AlbedoMode::Auto { strength: 0.5 }
+        AlbedoMode::Auto {
+            strength: 0.5,
+            parts: None,
+        }
     }
 }
 
@@ -55,7 +64,6 @@ pub struct Relit {
     pub ratio: Rgb,
 }
 
-/// Relights an analysed object under `light` (estimated or set by the user,
 /// The albedo side of a relight: the automatic estimate, the edit applied,
 /// the edited object albedo and the harmonized composite albedo.
 #[derive(Clone, Debug)]
@@ -98,8 +106,8 @@ pub fn albedo_for(
     mode: AlbedoMode,
 ) -> Result<AlbedoResult> {
     let (estimate, edit) = match mode {
-        AlbedoMode::Auto { strength } => {
-            let e = auto_albedo_edit(stages.albedo.as_ref(), object, strength)?;
+        AlbedoMode::Auto { strength, parts } => {
+            let e = auto_albedo_edit(stages.albedo.as_ref(), object, strength, parts)?;
             (e, e)
         }
         AlbedoMode::Manual(e) => (e, e),
@@ -181,29 +189,21 @@ fn check_refined(name: &str, refined: &Plane, lambertian: &Plane) -> Result<()> 
     Ok(())
 }
 
-/// The automatic albedo edit of an analysed object: `harmonizer`'s estimate,
-/// moved `strength` of the way. When the decomposition put the light's
-/// colour in the shading (it has a tint: the learned intrinsic network), the
-/// albedo's colour is the object's own, so the edit keeps it: white balance
-/// and saturation stay neutral and only the exposure and the tone curve
-/// follow the surroundings (what differs between two cameras' albedos).
-/// With grey shading (the classical Retinex) the source light's colour is
-/// still in the albedo, and the whole estimate applies.
+/// The harmonizer's automatic edit for the object, `strength` of the way,
+/// keeping only `parts` of it (`None`: the harmonizer's default for this
+/// decomposition, [`AlbedoHarmonizer::default_parts`]; for the built-in
+/// statistics match that is nothing when the shading is RGB, since the
+/// light's colour is already out of the albedo, and everything when it is
+/// grey).
 pub fn auto_albedo_edit(
     harmonizer: &dyn AlbedoHarmonizer,
     object: &ObjectAnalysis,
     strength: f32,
+    parts: Option<AlbedoParts>,
 ) -> Result<AlbedoEdit> {
     let e = harmonizer.estimate(&object.intrinsic.albedo, &object.mask, strength)?;
-    Ok(if object.intrinsic.tint.is_some() {
-        AlbedoEdit {
-            white_balance: [1.0; 3],
-            saturation: 1.0,
-            ..e
-        }
-    } else {
-        e
-    })
+    let parts = parts.unwrap_or_else(|| harmonizer.default_parts(object.intrinsic.tint.is_some()));
+    Ok(parts.restrict(e))
 }
 
 /// Recombines a relit object (the last step of [`relight`], shared with the
@@ -477,12 +477,22 @@ mod tests {
             mask,
             Intrinsic::grey(albedo, Plane::filled(w, h, 1.0)),
         );
-        let grey = auto_albedo_edit(&StatisticsHarmonizer, &object, 1.0).unwrap();
+        let grey = auto_albedo_edit(&StatisticsHarmonizer, &object, 1.0, None).unwrap();
         assert!(grey.white_balance != [1.0; 3], "{grey:?}");
         object.intrinsic.tint = Some(Rgb::filled(w, h, [1.0; 3]));
-        let rgb = auto_albedo_edit(&StatisticsHarmonizer, &object, 1.0).unwrap();
-        assert_eq!(rgb.white_balance, [1.0; 3]);
-        assert_eq!(rgb.saturation, 1.0);
-        assert_eq!((rgb.exposure, rgb.curve), (grey.exposure, grey.curve));
+        let rgb = auto_albedo_edit(&StatisticsHarmonizer, &object, 1.0, None).unwrap();
+        // With RGB shading nothing follows the surroundings (the curve is per
+        // channel around one pivot, so it too would grey the colour).
+        assert_eq!(rgb, AlbedoParts::NONE.restrict(grey));
+        let kept = crate::harmonize::apply_edit([0.7, 0.2, 0.2], &rgb);
+        assert!(
+            kept.iter()
+                .zip([0.7, 0.2, 0.2])
+                .all(|(a, b)| (a - b).abs() < 1e-6),
+            "{kept:?}"
+        );
+        // Asked for by name, the parts apply whatever the decomposition.
+        let all = auto_albedo_edit(&StatisticsHarmonizer, &object, 1.0, Some(AlbedoParts::ALL));
+        assert_eq!(all.unwrap(), grey);
     }
 }

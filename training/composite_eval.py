@@ -1,0 +1,217 @@
+#!/usr/bin/env python3
+"""Held-out end-to-end composites under variants of `relight harmonize`'s flags,
+with and without a camera difference between the object's photo and the scene.
+
+The composite is layers_eval.py's "x": the object's pixels from comp_b (lit by
+light B) pasted on comp_a; the target is comp_a (the same object lit by A in
+that scene). Every variant runs twice:
+
+  plain   x as is: the object shares the scene's camera, so the right albedo
+          edit is none, and any edit that moves the object's colour costs PSNR;
+  camera  the object's linear pixels get a seeded random camera change first
+          (exposure 2^U(-0.75, 0.75), white balance: red and blue gains
+          exp(U(-0.2, 0.2)) at unit luminance, a 1/U(0.9, 1.1) gamma on
+          the object's values relative to their mean), as when the object
+          is cut from another photo; a harmonizer that corrects camera
+          differences wins back what this costs.
+
+Each with the estimated light ("est") and with the true light A typed in
+("true", in the decomposition's units, layers_eval.py's k). Figures inside the
+object (mask > 0.99) against comp_a: PSNR, and the PSNR after the best
+per-channel gain ("gain-free": what is left when level and colour are
+forgiven, i.e. the shading's shape), mean over scenes; the output's mean
+linear luminance over the target's ("level"), and the decomposition's
+"albedo_level" (the object's albedo over the truth, relative to the same
+ratio around it in the crop), as medians and median factors off.
+
+Usage: composite_eval.py --split select|test [--variant NAME='FLAGS' ...] [--json F]
+Default variants: default (no flags), no-albedo (--no-albedo), half (--albedo-strength 0.25).
+Needs a relight binary ($RELIGHT_BIN, else target/release/relight) and the
+held-out renders (training/run.sh render-held-out).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+from PIL import Image
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from layers_eval import load_rgb, split_of  # noqa: E402
+from prepare import crop_resample, linear_to_srgb, read_exr, relight_bin, scale_k, srgb_to_linear  # noqa: E402
+
+LUM = np.array([0.2126, 0.7152, 0.0722])
+
+
+def camera_change(lin, mask, sid):
+    """The seeded camera change of the module doc, applied to the object's
+    linear pixels only (mask-blended, like the paste)."""
+    rng = np.random.default_rng([20261221, sid])
+    gain = 2.0 ** rng.uniform(-0.75, 0.75)
+    wb = np.array([np.exp(rng.uniform(-0.2, 0.2)), 1.0, np.exp(rng.uniform(-0.2, 0.2))])
+    wb /= wb @ LUM
+    gamma = 1.0 / rng.uniform(0.9, 1.1)
+    inside = mask > 0.5
+    m = max(float((lin[inside] @ LUM).mean()), 1e-4)
+    changed = np.clip(m * (lin / m) ** gamma * wb * gain, 0, 1)
+    a = mask[..., None]
+    return a * changed + (1 - a) * lin, {"gain": gain, "wb": wb.tolist(), "gamma": gamma}
+
+
+def run(bin_, bg, comp, mask, out, flags, light=None, layers=None):
+    cmd = [bin_, "harmonize", "--bg", bg, "--composite", comp, "--mask", mask, "--out", out, "--shadow", "off"]
+    cmd += flags
+    if layers:
+        cmd += ["--layers", layers]
+    if light is not None:
+        cmd += ["--light", ",".join(f"{v:.6f}" for v in light["direction_cam"]),
+                "--strength", f"{light['strength']:.6f}", "--ambient", f"{light['ambient']:.6f}"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(r.stderr.strip()[-500:])
+
+
+def psnr(a, b, sel):
+    return float(10 * np.log10(1.0 / max(float(((a - b) ** 2)[sel].mean()), 1e-10)))
+
+
+def gain_free_psnr(out, target, sel):
+    """PSNR after the least-squares per-channel gain of out onto target inside sel."""
+    o, t = out[sel], target[sel]
+    g = (o * t).sum(0) / np.maximum((o * o).sum(0), 1e-9)
+    return psnr(np.clip(out * g, 0, 1), target, sel)
+
+
+def save(path, srgb):
+    Image.fromarray((np.clip(srgb, 0, 1) * 255 + 0.5).astype(np.uint8)).save(path)
+
+
+def eval_scene(bin_, d, variants, tmp, strips):
+    meta = json.load(open(os.path.join(d, "meta.json")))
+    z = np.load(os.path.join(d, "truth.npz"))
+    mask_path, bg = os.path.join(d, "mask.png"), os.path.join(d, "bg.png")
+    mask = np.asarray(Image.open(mask_path).convert("L"), dtype=np.float64) / 255
+    comp_a, comp_b = load_rgb(os.path.join(d, "comp_a.png")), load_rgb(os.path.join(d, "comp_b.png"))
+    a_ = mask[..., None]
+    lin = a_ * srgb_to_linear(comp_b) + (1 - a_) * srgb_to_linear(comp_a)
+    cam_lin, cam = camera_change(lin, mask, meta["id"])
+    inputs = {"plain": linear_to_srgb(lin), "camera": linear_to_srgb(cam_lin)}
+    paths = {}
+    for k, img in inputs.items():
+        paths[k] = os.path.join(tmp, f"x_{k}.png")
+        save(paths[k], img)
+    inside = mask > 0.99
+    # The true light in the decomposition's units (layers_eval.py's k), from
+    # the default run's layers on the plain composite.
+    lay = os.path.join(tmp, "lay")
+    run(bin_, bg, paths["plain"], mask_path, os.path.join(tmp, "k.png"), [], layers=lay)
+    info = json.load(open(os.path.join(lay, "layers.json")))
+    crop, size = info["crop"], info["working_size"]
+    s_est = read_exr(os.path.join(lay, "shading.exr"))
+    s_est = s_est.mean(-1) if s_est.ndim == 3 else s_est
+    s_true = mask * z["S_b"] + (1 - mask) * z["S_a"]
+    v_true = z["valid_a"] & z["valid_b"]
+    k = scale_k(s_est, crop_resample(s_true, crop, size),
+                crop_resample(v_true.astype(np.float32), crop, size) > 0.999, crop_resample(mask, crop, size))
+    # Level diagnostics (luminance means): the object's albedo over the true
+    # one, relative to the same ratio outside the object in the crop (1 = the
+    # decomposition puts the object and the scene in the same units).
+    albedo = read_exr(os.path.join(lay, "albedo.exr"))[..., :3]
+    a_true = crop_resample(z["A_a"], crop, size)
+    m_c = crop_resample(mask, crop, size)
+    in_c = (m_c > 0.99) & (crop_resample(z["cover"], crop, size) > 0.99)
+    out_c = m_c <= 0.0
+    ratio = lambda sel: float((albedo[sel] @ LUM).mean() / max((a_true[sel] @ LUM).mean(), 1e-6))
+    albedo_level = ratio(in_c) / max(ratio(out_c), 1e-6) if in_c.any() and out_c.any() else float("nan")
+    la = meta["light_a"]
+    true_light = None if k is None else {"direction_cam": la["direction_cam"], "strength": k * la["strength"],
+                                         "ambient": k * la["ambient"]}
+    row = {"id": meta["id"], "kind": meta["kind"], "camera": cam, "albedo_level": albedo_level}
+    for kname, img in inputs.items():
+        row[f"input_{kname}"] = psnr(img, comp_a, inside)
+        row[f"input_{kname}_gainfree"] = gain_free_psnr(img, comp_a, inside)
+    pics = []
+    for vname, flags in variants.items():
+        for kname in inputs:
+            for lname, light in (("est", None), ("true", true_light)):
+                key = f"{vname}/{kname}/{lname}"
+                if lname == "true" and light is None:
+                    row[key] = row[key + "/gainfree"] = float("nan")
+                    continue
+                o = os.path.join(tmp, "o.png")
+                run(bin_, bg, paths[kname], mask_path, o, flags, light)
+                img = load_rgb(o)
+                row[key] = psnr(img, comp_a, inside)
+                row[key + "/gainfree"] = gain_free_psnr(img, comp_a, inside)
+                lin_out, lin_t = srgb_to_linear(img)[inside] @ LUM, srgb_to_linear(comp_a)[inside] @ LUM
+                row[key + "/level"] = float(lin_out.mean() / max(lin_t.mean(), 1e-6))
+                if lname == "est":
+                    pics.append(img)
+    if strips:
+        save(os.path.join(strips, f"c{meta['id']:05d}.png"),
+             np.concatenate([comp_a, inputs["plain"], inputs["camera"]] + pics, 1))
+    return row
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--split", default="select", choices=["select", "test", "all"])
+    ap.add_argument("--render-data", default=os.path.join(HERE, "data", "render"))
+    ap.add_argument("--variant", action="append", default=[], metavar="NAME=FLAGS")
+    ap.add_argument("--limit", type=int)
+    ap.add_argument("--json")
+    ap.add_argument("--strips", help="write comp_a | x | x camera | each variant's est output")
+    a = ap.parse_args()
+    variants = {"default": [], "no-albedo": ["--no-albedo"], "half": ["--albedo-strength", "0.25"]}
+    if a.variant:
+        variants = {}
+        for v in a.variant:
+            name, _, flags = v.partition("=")
+            variants[name] = shlex.split(flags)
+    if a.strips:
+        os.makedirs(a.strips, exist_ok=True)
+    bin_ = relight_bin()
+    scenes = [os.path.join(a.render_data, f) for f in sorted(os.listdir(a.render_data))
+              if f.startswith("s") and "." not in f and int(f[1:6]) % 10 == 9]
+    scenes = [d for d in scenes if os.path.exists(os.path.join(d, "meta.json"))
+              and (a.split == "all" or split_of("render", int(os.path.basename(d)[1:6])) == a.split)]
+    if a.limit:
+        scenes = scenes[:a.limit]
+    rows = []
+    for d in scenes:
+        with tempfile.TemporaryDirectory() as tmp:
+            try:
+                r = eval_scene(bin_, d, variants, tmp, a.strips)
+            except RuntimeError as e:
+                print(f"{os.path.basename(d)}: relight failed: {e}", file=sys.stderr)
+                continue
+        rows.append(r)
+        cells = "  ".join(f"{v} {r[f'{v}/plain/est']:5.2f}/{r[f'{v}/camera/est']:5.2f}" for v in variants)
+        print(f"s{r['id']:05d} {r['kind']:8s} input {r['input_plain']:5.2f}/{r['input_camera']:5.2f}  {cells}"
+              "  (plain/camera, est light)", flush=True)
+    if not rows:
+        sys.exit("no scenes evaluated")
+    keys = [k for k in rows[0] if k not in ("id", "kind", "camera")]
+    levels = [k for k in keys if k.endswith("level")]
+    summary = {"split": a.split, "scenes": len(rows), "variants": {k: " ".join(v) for k, v in variants.items()},
+               "mean": {k: float(np.nanmean([r[k] for r in rows])) for k in keys if k not in levels},
+               # Levels as ratios: the median, and the median factor off (exp median |log|).
+               "level_median": {k: float(np.nanmedian([r[k] for r in rows])) for k in levels},
+               "level_factor_off": {k: float(np.exp(np.nanmedian([abs(np.log(r[k])) for r in rows])))
+                                    for k in levels}}
+    print(json.dumps(summary, indent=1))
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump({"summary": summary, "scenes": rows}, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

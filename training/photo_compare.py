@@ -1,0 +1,107 @@
+#!/usr/bin/env python3
+"""Side by side on every shared photo: `relight` with flags A | flags B.
+
+Composes every foreground of ../shared/examples/foregrounds onto every
+background (default placement, `relight compose`) and harmonizes the two
+shared composites, once with each flag set, and writes one strip per
+composite (the object's crop as the app cuts it: A | B, with the naive
+paste first for the two shared composites) plus a
+contact sheet of all of them, to look at before calling a change better.
+The photos are not the project's; the output goes outside the repository.
+
+Usage:
+    photo_compare.py --a "--albedo-parts exposure,curve" --b "" --out /tmp/photos
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import shlex
+import subprocess
+import sys
+
+import numpy as np
+from PIL import Image
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from prepare import relight_bin  # noqa: E402
+
+EXAMPLES = os.path.join(os.path.dirname(HERE), "..", "shared", "examples")
+
+
+def jobs():
+    """(name, relight arguments without --out, mask for the crop or None)."""
+    out = []
+    for bg in sorted(glob.glob(os.path.join(EXAMPLES, "backgrounds", "*"))):
+        for fg in sorted(glob.glob(os.path.join(EXAMPLES, "foregrounds", "*"))):
+            name = f"{os.path.splitext(os.path.basename(bg))[0]}+{os.path.basename(fg)}"
+            out.append((name, ["compose", "--bg", bg, "--fg", os.path.join(fg, "image.png"),
+                               "--mask", os.path.join(fg, "mask.png")]))
+    for d in sorted(glob.glob(os.path.join(EXAMPLES, "composites", "*"))):
+        bg = glob.glob(os.path.join(d, "bg.*"))[0]
+        out.append((os.path.basename(d), ["harmonize", "--bg", bg, "--composite", os.path.join(d, "composite.png"),
+                                          "--mask", os.path.join(d, "mask.png")]))
+    return out
+
+
+def run(binary, args, flags, out, layers=None):
+    cmd = [binary] + args + ["--out", out] + flags + (["--layers", layers] if layers else [])
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(r.stderr.strip()[-400:])
+
+
+def object_box(layers, shape):
+    """The object's crop rect (full resolution) from a layer export, else the whole image."""
+    import json
+
+    try:
+        c = json.load(open(os.path.join(layers, "layers.json")))["crop"]
+        return c["x"], c["y"], c["x"] + c["width"], c["y"] + c["height"]
+    except (OSError, KeyError, ValueError):
+        return 0, 0, shape[1], shape[0]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--a", default="", help="flags of the left result (e.g. the previous default)")
+    ap.add_argument("--b", default="", help="flags of the right result")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--height", type=int, default=240, help="strip height in pixels")
+    a = ap.parse_args()
+    if not os.path.isdir(EXAMPLES):
+        sys.exit(f"no shared examples at {EXAMPLES}")
+    os.makedirs(a.out, exist_ok=True)
+    binary = relight_bin()
+    strips = []
+    for name, args in jobs():
+        pa, pb = os.path.join(a.out, f"{name}.a.png"), os.path.join(a.out, f"{name}.b.png")
+        layers = os.path.join(a.out, f"{name}.layers")
+        try:
+            run(binary, args, shlex.split(a.a), pa, layers)
+            run(binary, args, shlex.split(a.b), pb)
+        except RuntimeError as e:
+            print(f"{name}: relight failed: {e}", file=sys.stderr)
+            continue
+        ia, ib = Image.open(pa).convert("RGB"), Image.open(pb).convert("RGB")
+        x0, y0, x1, y1 = object_box(layers, np.asarray(ia).shape)
+        tiles = [im.crop((x0, y0, x1, y1)) for im in (ia, ib)]
+        if args[0] == "harmonize":
+            tiles.insert(0, Image.open(args[args.index("--composite") + 1]).convert("RGB").crop((x0, y0, x1, y1)))
+        h = a.height
+        tiles = [t.resize((max(1, round(t.width * h / t.height)), h)) for t in tiles]
+        strip = np.concatenate([np.asarray(t) for t in tiles], 1)
+        Image.fromarray(strip).save(os.path.join(a.out, f"{name}.strip.png"))
+        strips.append(strip)
+        print(f"{name}: done", flush=True)
+    if strips:
+        w = max(s.shape[1] for s in strips)
+        sheet = np.concatenate([np.pad(s, ((0, 4), (0, w - s.shape[1]), (0, 0))) for s in strips], 0)
+        Image.fromarray(sheet).save(os.path.join(a.out, "sheet.png"))
+
+
+if __name__ == "__main__":
+    main()
