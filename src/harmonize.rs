@@ -42,6 +42,17 @@ impl Default for AlbedoEdit {
 }
 
 impl AlbedoEdit {
+    /// Whether applying this edit changes nothing (the pivot only matters
+    /// with a curve).
+    #[must_use]
+    pub fn is_identity(&self) -> bool {
+        *self
+            == Self {
+                pivot: self.pivot,
+                ..Self::default()
+            }
+    }
+
     /// Reads an edit from JSON text: the edit itself (`{"white_balance": [r,
     /// g, b], "curve": .., "exposure": .., "saturation": .., "pivot": ..}`)
     /// or a layer export's `layers.json`, whose `albedo_edit` it is
@@ -388,10 +399,8 @@ mod tests {
         assert_eq!((r.curve, r.exposure), (0.7, -0.5));
         assert_eq!((r.white_balance, r.saturation), ([1.0; 3], 1.0));
         assert_eq!(AlbedoParts::ALL.restrict(e), e);
-        assert_eq!(
-            AlbedoParts::NONE.restrict(e).curve,
-            AlbedoEdit::default().curve
-        );
+        assert!(AlbedoParts::NONE.restrict(e).is_identity());
+        assert!(!r.is_identity());
     }
 
     #[test]

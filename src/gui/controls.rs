@@ -194,15 +194,19 @@ fn albedo_ui(
         Slider::new(&mut a.auto_strength, 0.0..=1.0).text("Auto strength"),
     );
     if let (true, Some(e)) = (a.auto, estimate) {
-        ui.small(format!(
-            "estimate: {:+.2} EV, sat x{:.2}, curve x{:.2}, wb ({:.2}, {:.2}, {:.2})",
-            e.exposure,
-            e.saturation,
-            e.curve,
-            e.white_balance[0],
-            e.white_balance[1],
-            e.white_balance[2]
-        ));
+        if e.is_identity() {
+            ui.small("estimate: unchanged (the layers keep the object's own albedo)");
+        } else {
+            ui.small(format!(
+                "estimate: {:+.2} EV, sat x{:.2}, curve x{:.2}, wb ({:.2}, {:.2}, {:.2})",
+                e.exposure,
+                e.saturation,
+                e.curve,
+                e.white_balance[0],
+                e.white_balance[1],
+                e.white_balance[2]
+            ));
+        }
     }
     ui.add(
         Slider::new(&mut a.exposure, -4.0..=4.0)
