@@ -483,6 +483,33 @@ fn bad_shadow_flags_are_usage_errors() {
     assert!(!dir.path().join("x.png").exists());
 }
 
+/// With the learned layers the automatic albedo edit leaves the object's
+/// albedo as it is unless parts are named (`--albedo-parts`); a part that
+/// does not exist is a usage error and writes nothing.
+#[test]
+fn albedo_parts_name_what_the_automatic_edit_changes() {
+    let dir = tempfile::tempdir().unwrap();
+    room(dir.path(), 50..80, 50..74);
+    let out = |name: &str, extra: &[&str]| {
+        let run = harmonize_with(dir.path(), name, extra);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        image::open(dir.path().join(name)).unwrap().to_rgb8()
+    };
+    let default = out("default.png", &[]);
+    assert!(default == out("none.png", &["--albedo-parts", "none"]));
+    assert!(default == out("off.png", &["--no-albedo"]));
+    // The blue box in a warm room: matched to its surroundings, it moves.
+    assert!(default != out("all.png", &["--albedo-parts", "all"]));
+    let bad = harmonize_with(dir.path(), "x.png", &["--albedo-parts", "exposure,hue"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("\"hue\""));
+    assert!(!dir.path().join("x.png").exists());
+}
+
 #[test]
 fn shadow_tip_sets_the_light_from_where_the_shadow_falls() {
     let dir = tempfile::tempdir().unwrap();
