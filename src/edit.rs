@@ -110,6 +110,11 @@ pub struct AlbedoControls {
     pub tint: f32,
     /// Tone-curve exponent multiplier (>1 more contrast), times the estimate's.
     pub curve: f32,
+    /// The parts of the estimate that apply (`None`: the harmonizer's
+    /// default for the layers, [`crate::harmonize::AlbedoHarmonizer::default_parts`];
+    /// projects saved before it existed read `None`).
+    #[serde(default)]
+    pub parts: Option<crate::harmonize::AlbedoParts>,
 }
 
 impl Default for AlbedoControls {
@@ -122,6 +127,7 @@ impl Default for AlbedoControls {
             temperature: 0.0,
             tint: 0.0,
             curve: 1.0,
+            parts: None,
         }
     }
 }
@@ -165,11 +171,15 @@ impl AlbedoControls {
         harmonizer: &dyn crate::harmonize::AlbedoHarmonizer,
         object: &crate::pipeline::ObjectAnalysis,
     ) -> (crate::pipeline::AlbedoResult, Option<crate::Error>) {
-        let (estimate, error) =
-            match crate::pipeline::auto_albedo_edit(harmonizer, object, self.auto_strength, None) {
-                Ok(e) => (e, None),
-                Err(e) => (AlbedoEdit::default(), Some(e)),
-            };
+        let (estimate, error) = match crate::pipeline::auto_albedo_edit(
+            harmonizer,
+            object,
+            self.auto_strength,
+            self.parts,
+        ) {
+            Ok(e) => (e, None),
+            Err(e) => (AlbedoEdit::default(), Some(e)),
+        };
         let edit = self.resolve(&estimate);
         (crate::pipeline::apply_albedo(object, estimate, edit), error)
     }
@@ -270,6 +280,60 @@ mod tests {
         assert_eq!(r.exposure, 1.0);
         assert_eq!(r.curve, 1.0);
         assert_eq!(r.pivot, 0.3);
+    }
+
+    #[test]
+    fn the_albedo_parts_pick_what_the_automatic_estimate_moves() {
+        use crate::buffer::{Plane, Rgb};
+        use crate::harmonize::{AlbedoParts, StatisticsHarmonizer};
+        let (w, h) = (24, 16);
+        let mut mask = Plane::filled(w, h, 0.0);
+        for y in 4..12 {
+            for x in 6..18 {
+                mask.set(x, y, 1.0);
+            }
+        }
+        // A red object in a blue room, decomposed with RGB shading.
+        let albedo = Rgb::from_vec(
+            w,
+            h,
+            mask.data
+                .iter()
+                .map(|&m| {
+                    if m > 0.0 {
+                        [0.7, 0.2, 0.2]
+                    } else {
+                        [0.2, 0.3, 0.7]
+                    }
+                })
+                .collect(),
+        )
+        .unwrap();
+        let mut intrinsic =
+            crate::intrinsic::Intrinsic::grey(albedo.clone(), Plane::filled(w, h, 1.0));
+        intrinsic.tint = Some(Rgb::filled(w, h, [1.0; 3]));
+        let object = crate::pipeline::ObjectAnalysis::facing(albedo, mask, intrinsic);
+        let c = AlbedoControls {
+            auto_strength: 1.0,
+            ..AlbedoControls::default()
+        };
+        let (kept, err) = c.albedo(&StatisticsHarmonizer, &object);
+        assert!(err.is_none() && kept.estimate.is_identity(), "{kept:?}");
+        let all = AlbedoControls {
+            parts: Some(AlbedoParts::ALL),
+            ..c
+        };
+        let (moved, _) = all.albedo(&StatisticsHarmonizer, &object);
+        assert!(
+            moved.estimate.white_balance != [1.0; 3],
+            "{:?}",
+            moved.estimate
+        );
+        // A project saved before the parts existed reads the default.
+        let mut v = serde_json::to_value(c).unwrap();
+        v.as_object_mut().unwrap().remove("parts");
+        let back: AlbedoControls = serde_json::from_value(v).unwrap();
+        assert_eq!(back, c);
     }
 
     #[test]

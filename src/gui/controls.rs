@@ -4,7 +4,7 @@
 use eframe::egui::{self, Slider};
 use glam::Vec3;
 
-use crate::harmonize::AlbedoEdit;
+use crate::harmonize::{AlbedoEdit, AlbedoParts};
 
 use super::edit::{AlbedoControls, Edit, LightEdit};
 use super::light_sphere::light_sphere_ui;
@@ -17,6 +17,9 @@ pub struct ControlsInfo {
     pub shading_gain: f32,
     /// The automatic albedo estimate, when computed.
     pub albedo_estimate: Option<AlbedoEdit>,
+    /// The parts of the estimate that apply when the user has not picked
+    /// them (the harmonizer's default for the object's layers).
+    pub albedo_default_parts: AlbedoParts,
     /// Whether an object is loaded (placement and albedo controls enabled).
     pub has_object: bool,
     /// Name of the re-shading stage.
@@ -142,6 +145,7 @@ pub fn controls_ui(
             ui,
             &mut edit.albedo,
             info.albedo_estimate.as_ref(),
+            info.albedo_default_parts,
             &mut actions,
         );
     });
@@ -181,6 +185,7 @@ fn albedo_ui(
     ui: &mut egui::Ui,
     a: &mut AlbedoControls,
     estimate: Option<&AlbedoEdit>,
+    default_parts: AlbedoParts,
     actions: &mut Vec<ControlAction>,
 ) {
     ui.checkbox(&mut a.auto, "Automatic harmonization")
@@ -193,6 +198,26 @@ fn albedo_ui(
         a.auto,
         Slider::new(&mut a.auto_strength, 0.0..=1.0).text("Auto strength"),
     );
+    ui.add_enabled_ui(a.auto, |ui| {
+        ui.horizontal_wrapped(|ui| {
+            ui.label("Matches:");
+            let mut p = a.parts.unwrap_or(default_parts);
+            let before = p;
+            ui.checkbox(&mut p.exposure, "exposure");
+            ui.checkbox(&mut p.curve, "curve");
+            ui.checkbox(&mut p.white_balance, "white balance");
+            ui.checkbox(&mut p.saturation, "saturation");
+            if p != before {
+                a.parts = Some(p);
+            }
+        })
+        .response
+        .on_hover_text(
+            "The parts of the object's albedo the automatic estimate moves toward its \
+             surroundings'. Default: none with the learned layers (they keep the object's \
+             own albedo), all with classical layers",
+        );
+    });
     if let (true, Some(e)) = (a.auto, estimate) {
         if e.is_identity() {
             ui.small("estimate: unchanged (the layers keep the object's own albedo)");

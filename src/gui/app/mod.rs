@@ -1192,6 +1192,11 @@ impl EditorApp {
             estimate: self.estimate(),
             shading_gain: self.placed.as_ref().map_or(1.0, |p| p.shading_gain),
             albedo_estimate: self.albedo.as_ref().map(|a| a.2.estimate),
+            albedo_default_parts: self.config.stages.albedo.default_parts(
+                self.placed
+                    .as_ref()
+                    .is_some_and(|p| p.analysis.intrinsic.tint.is_some()),
+            ),
             has_object: self.object.is_some(),
             reshader: self.config.stages.reshader.name().to_owned(),
             light_origin: self.light_origin(),
@@ -1230,6 +1235,7 @@ impl EditorApp {
                     self.edit.albedo = AlbedoControls {
                         auto: self.edit.albedo.auto,
                         auto_strength: self.edit.albedo.auto_strength,
+                        parts: self.edit.albedo.parts,
                         ..AlbedoControls::default()
                     }
                 }
