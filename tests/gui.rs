@@ -388,6 +388,38 @@ fn sliders_change_ambient_and_strength() {
     assert_eq!(h.state().light_origin(), LightOrigin::Estimated);
 }
 
+/// The "Matches:" ticks pick the parts of the automatic albedo estimate:
+/// a tick is one undo step, and Reset albedo keeps them.
+#[test]
+fn the_albedo_ticks_pick_the_estimates_parts_and_undo_restores_them() {
+    let mut h = demo_harness();
+    assert_eq!(h.state().edit.albedo.parts, None);
+    let before = h.state().edit.albedo;
+    h.get_by_role_and_label(egui::Role::CheckBox, "white balance")
+        .click_accesskit();
+    settle(&mut h);
+    let first = h.state().edit.albedo.parts.expect("a tick names the parts");
+    h.get_by_role_and_label(egui::Role::CheckBox, "white balance")
+        .click_accesskit();
+    settle(&mut h);
+    let second = h.state().edit.albedo.parts.expect("still named");
+    assert_ne!(first.white_balance, second.white_balance);
+    assert_eq!(
+        (first.exposure, first.curve, first.saturation),
+        (second.exposure, second.curve, second.saturation)
+    );
+    // Reset albedo clears the hand adjustments (none here), not the parts.
+    h.get_by_label("Reset albedo").click_accesskit();
+    settle(&mut h);
+    assert_eq!(h.state().edit.albedo.parts, Some(second));
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    settle(&mut h);
+    assert_eq!(h.state().edit.albedo.parts, Some(first));
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    settle(&mut h);
+    assert_eq!(h.state().edit.albedo, before);
+}
+
 /// A placement's first preview comes with its analysis (`FirstPreview`):
 /// the frame that takes the analysed object in already shows it relit, with
 /// no frame of the naive paste in between.
