@@ -284,35 +284,12 @@ mod tests {
 
     #[test]
     fn the_albedo_parts_pick_what_the_automatic_estimate_moves() {
-        use crate::buffer::{Plane, Rgb};
+        use crate::buffer::Rgb;
         use crate::harmonize::{AlbedoParts, StatisticsHarmonizer};
-        let (w, h) = (24, 16);
-        let mut mask = Plane::filled(w, h, 0.0);
-        for y in 4..12 {
-            for x in 6..18 {
-                mask.set(x, y, 1.0);
-            }
-        }
         // A red object in a blue room, decomposed with RGB shading.
-        let albedo = Rgb::from_vec(
-            w,
-            h,
-            mask.data
-                .iter()
-                .map(|&m| {
-                    if m > 0.0 {
-                        [0.7, 0.2, 0.2]
-                    } else {
-                        [0.2, 0.3, 0.7]
-                    }
-                })
-                .collect(),
-        )
-        .unwrap();
-        let mut intrinsic =
-            crate::intrinsic::Intrinsic::grey(albedo.clone(), Plane::filled(w, h, 1.0));
-        intrinsic.tint = Some(Rgb::filled(w, h, [1.0; 3]));
-        let object = crate::pipeline::ObjectAnalysis::facing(albedo, mask, intrinsic);
+        let mut object = crate::pipeline::ObjectAnalysis::red_in_blue_room();
+        let (w, h) = (object.mask.width, object.mask.height);
+        object.intrinsic.tint = Some(Rgb::filled(w, h, [1.0; 3]));
         let c = AlbedoControls {
             auto_strength: 1.0,
             ..AlbedoControls::default()

@@ -45,8 +45,8 @@ from PIL import Image
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from layers_eval import load_rgb, split_of  # noqa: E402
-from prepare import crop_resample, linear_to_srgb, read_exr, relight_bin, scale_k, srgb_to_linear  # noqa: E402
+from layers_eval import load_rgb, psnr, split_of, true_light_a  # noqa: E402
+from prepare import crop_resample, linear_to_srgb, read_exr, relight_bin, srgb_to_linear  # noqa: E402
 
 LUM = np.array([0.2126, 0.7152, 0.0722])
 
@@ -79,10 +79,6 @@ def run(bin_, bg, comp, mask, out, flags, light=None, layers=None):
         raise RuntimeError(r.stderr.strip()[-500:])
 
 
-def psnr(a, b, sel):
-    return float(10 * np.log10(1.0 / max(float(((a - b) ** 2)[sel].mean()), 1e-10)))
-
-
 def gain_free_psnr(out, target, sel):
     """PSNR after the least-squares per-channel gain of out onto target inside sel."""
     o, t = out[sel], target[sel]
@@ -113,14 +109,9 @@ def eval_scene(bin_, d, variants, tmp, strips):
     # the default run's layers on the plain composite.
     lay = os.path.join(tmp, "lay")
     run(bin_, bg, paths["plain"], mask_path, os.path.join(tmp, "k.png"), [], layers=lay)
+    true_light = true_light_a(meta, z, mask, lay)
     info = json.load(open(os.path.join(lay, "layers.json")))
     crop, size = info["crop"], info["working_size"]
-    s_est = read_exr(os.path.join(lay, "shading.exr"))
-    s_est = s_est.mean(-1) if s_est.ndim == 3 else s_est
-    s_true = mask * z["S_b"] + (1 - mask) * z["S_a"]
-    v_true = z["valid_a"] & z["valid_b"]
-    k = scale_k(s_est, crop_resample(s_true, crop, size),
-                crop_resample(v_true.astype(np.float32), crop, size) > 0.999, crop_resample(mask, crop, size))
     # Level diagnostics (luminance means): the object's albedo over the true
     # one, relative to the same ratio outside the object in the crop (1 = the
     # decomposition puts the object and the scene in the same units).
@@ -131,9 +122,6 @@ def eval_scene(bin_, d, variants, tmp, strips):
     out_c = m_c <= 0.0
     ratio = lambda sel: float((albedo[sel] @ LUM).mean() / max((a_true[sel] @ LUM).mean(), 1e-6))
     albedo_level = ratio(in_c) / max(ratio(out_c), 1e-6) if in_c.any() and out_c.any() else float("nan")
-    la = meta["light_a"]
-    true_light = None if k is None else {"direction_cam": la["direction_cam"], "strength": k * la["strength"],
-                                         "ambient": k * la["ambient"]}
     row = {"id": meta["id"], "kind": meta["kind"], "camera": cam, "albedo_level": albedo_level}
     for kname, img in inputs.items():
         row[f"input_{kname}"] = psnr(img, comp_a, inside)

@@ -232,6 +232,24 @@ def psnr(a, b, sel):
     return 10 * np.log10(1.0 / max(mse, 1e-10))
 
 
+def true_light_a(meta, z, mask, layers):
+    """Light A of a render scene in the units of the decomposition a run wrote
+    to `layers` (k = mean app shading / mean true shading outside the object
+    in its crop, as prepare.py makes the re-shader's targets), or None when
+    too few pixels qualify."""
+    info = json.load(open(os.path.join(layers, "layers.json")))
+    crop, size = info["crop"], info["working_size"]
+    s_est = read_exr(os.path.join(layers, "shading.exr"))
+    s_est = s_est[..., 0] if s_est.ndim == 3 else s_est
+    s_true = mask * z["S_b"] + (1 - mask) * z["S_a"]
+    v_true = z["valid_a"] & z["valid_b"]
+    k = scale_k(s_est, crop_resample(s_true, crop, size),
+                crop_resample(v_true.astype(np.float32), crop, size) > 0.999, crop_resample(mask, crop, size))
+    la = meta["light_a"]
+    return None if k is None else {"direction_cam": la["direction_cam"], "strength": k * la["strength"],
+                                   "ambient": k * la["ambient"]}
+
+
 def eval_render_scene(bin_, d, tmp, strips):
     meta = json.load(open(os.path.join(d, "meta.json")))
     z = np.load(os.path.join(d, "truth.npz"))
@@ -265,17 +283,7 @@ def eval_render_scene(bin_, d, tmp, strips):
         xl = os.path.join(tmp, f"xl_{est}")
         harmonize(bin_, os.path.join(d, "bg.png"), xp, os.path.join(d, "mask.png"), os.path.join(tmp, "xl.png"),
                   xl, est)
-        info = json.load(open(os.path.join(xl, "layers.json")))
-        crop, size = info["crop"], info["working_size"]
-        s_est = read_exr(os.path.join(xl, "shading.exr"))
-        s_est = s_est[..., 0] if s_est.ndim == 3 else s_est
-        s_true = mask * z["S_b"] + (1 - mask) * z["S_a"]
-        v_true = z["valid_a"] & z["valid_b"]
-        k = scale_k(s_est, crop_resample(s_true, crop, size),
-                    crop_resample(v_true.astype(np.float32), crop, size) > 0.999, crop_resample(mask, crop, size))
-        la = meta["light_a"]
-        true_light = None if k is None else {"direction_cam": la["direction_cam"], "strength": k * la["strength"],
-                                             "ambient": k * la["ambient"]}
+        true_light = true_light_a(meta, z, mask, xl)
         for mode, light, resh in (("est", None, True), ("true", true_light, True),
                                   ("est_lamb", None, False), ("true_lamb", true_light, False)):
             if mode.startswith("true") and light is None:

@@ -16,7 +16,6 @@ Usage:
 from __future__ import annotations
 
 import argparse
-import glob
 import os
 import shlex
 import subprocess
@@ -27,25 +26,7 @@ from PIL import Image
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from prepare import relight_bin  # noqa: E402
-
-EXAMPLES = os.path.join(os.path.dirname(HERE), "..", "shared", "examples")
-
-
-def jobs():
-    """(name, relight arguments without --out, mask for the crop or None)."""
-    out = []
-    for bg in sorted(glob.glob(os.path.join(EXAMPLES, "backgrounds", "*"))):
-        for fg in sorted(glob.glob(os.path.join(EXAMPLES, "foregrounds", "*"))):
-            name = f"{os.path.splitext(os.path.basename(bg))[0]}+{os.path.basename(fg)}"
-            out.append((name, ["compose", "--bg", bg, "--fg", os.path.join(fg, "image.png"),
-                               "--mask", os.path.join(fg, "mask.png")]))
-    for d in sorted(glob.glob(os.path.join(EXAMPLES, "composites", "*"))):
-        bg = glob.glob(os.path.join(d, "bg.*"))[0]
-        out.append((os.path.basename(d), ["harmonize", "--bg", bg, "--composite", os.path.join(d, "composite.png"),
-                                          "--mask", os.path.join(d, "mask.png")]))
-    return out
-
+from prepare import EXAMPLES, example_jobs, relight_bin  # noqa: E402
 
 def run(binary, args, flags, out, layers=None):
     cmd = [binary] + args + ["--out", out] + flags + (["--layers", layers] if layers else [])
@@ -77,7 +58,7 @@ def main():
     os.makedirs(a.out, exist_ok=True)
     binary = relight_bin()
     strips = []
-    for name, args in jobs():
+    for name, args in example_jobs():
         pa, pb = os.path.join(a.out, f"{name}.a.png"), os.path.join(a.out, f"{name}.b.png")
         layers = os.path.join(a.out, f"{name}.layers")
         try:

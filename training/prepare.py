@@ -55,6 +55,27 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 VARIANTS = ("a", "b", "x")
+# The shared photos (not the project's; never copied into it).
+EXAMPLES = os.path.join(ROOT, "..", "shared", "examples")
+
+
+def example_jobs():
+    """(name, relight arguments without --out) for every shared composite:
+    each foreground on each background (`compose`, default placement), then
+    the shared composites (`harmonize`)."""
+    import glob
+
+    jobs = []
+    for bg in sorted(glob.glob(os.path.join(EXAMPLES, "backgrounds", "*"))):
+        for fg in sorted(glob.glob(os.path.join(EXAMPLES, "foregrounds", "*"))):
+            name = f"{os.path.splitext(os.path.basename(bg))[0]}+{os.path.basename(fg)}"
+            jobs.append((name, ["compose", "--bg", bg, "--fg", os.path.join(fg, "image.png"),
+                                "--mask", os.path.join(fg, "mask.png")]))
+    for d in sorted(glob.glob(os.path.join(EXAMPLES, "composites", "*"))):
+        bg = glob.glob(os.path.join(d, "bg.*"))[0]
+        jobs.append((os.path.basename(d), ["harmonize", "--bg", bg, "--composite", os.path.join(d, "composite.png"),
+                                           "--mask", os.path.join(d, "mask.png")]))
+    return jobs
 
 
 def is_val(scene_id: int) -> bool:

@@ -25,7 +25,6 @@ the project's). Usage:
 from __future__ import annotations
 
 import argparse
-import glob
 import json
 import os
 import subprocess
@@ -38,24 +37,14 @@ sys.path.insert(0, HERE)
 import prepare as P  # noqa: E402
 from eval import decode, level_guard, run  # noqa: E402
 
-EXAMPLES = os.path.join(os.path.dirname(HERE), "..", "shared", "examples")
+EXAMPLES = P.EXAMPLES
 
 
 def composites(out):
     """(name, layers folder) for every background x foreground pair and the shared composites."""
     binary = P.relight_bin()
-    jobs = []
-    for bg in sorted(glob.glob(os.path.join(EXAMPLES, "backgrounds", "*"))):
-        for fg in sorted(glob.glob(os.path.join(EXAMPLES, "foregrounds", "*"))):
-            name = f"{os.path.splitext(os.path.basename(bg))[0]}+{os.path.basename(fg)}"
-            jobs.append((name, ["compose", "--bg", bg, "--fg", os.path.join(fg, "image.png"),
-                                "--mask", os.path.join(fg, "mask.png")]))
-    for d in sorted(glob.glob(os.path.join(EXAMPLES, "composites", "*"))):
-        bg = glob.glob(os.path.join(d, "bg.*"))[0]
-        jobs.append((os.path.basename(d), ["harmonize", "--bg", bg, "--composite", os.path.join(d, "composite.png"),
-                                           "--mask", os.path.join(d, "mask.png")]))
     done = []
-    for name, args in jobs:
+    for name, args in P.example_jobs():
         layers = os.path.join(out, name)
         if not os.path.exists(os.path.join(layers, "reshade_input.npy")):
             r = subprocess.run([binary] + args + ["--out", layers + ".png", "--layers", layers, "--no-albedo",

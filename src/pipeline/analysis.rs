@@ -166,6 +166,36 @@ impl ObjectAnalysis {
             depth: Plane::filled(w, h, 0.5),
         }
     }
+
+    /// A test object for the albedo harmonization: a red 12x8 object in a
+    /// blue 24x16 room, flat grey shading (the classical case; set
+    /// `intrinsic.tint` for RGB shading), facing the camera.
+    pub(crate) fn red_in_blue_room() -> Self {
+        let (w, h) = (24, 16);
+        let mut mask = Plane::filled(w, h, 0.0);
+        for y in 4..12 {
+            for x in 6..18 {
+                mask.set(x, y, 1.0);
+            }
+        }
+        let albedo = Rgb::from_vec(
+            w,
+            h,
+            mask.data
+                .iter()
+                .map(|&m| {
+                    if m > 0.0 {
+                        [0.7, 0.2, 0.2]
+                    } else {
+                        [0.2, 0.3, 0.7]
+                    }
+                })
+                .collect(),
+        )
+        .expect("the size matches");
+        let intrinsic = Intrinsic::grey(albedo.clone(), Plane::filled(w, h, 1.0));
+        Self::facing(albedo, mask, intrinsic)
+    }
 }
 
 /// The crop rectangle: the mask's bounding box plus [`crop_margin`] of it.

@@ -25,8 +25,8 @@ use super::{ObjectAnalysis, Options, SceneAnalysis, Stages};
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum AlbedoMode {
     /// Estimated from statistics, moved `strength` in \[0,1\] of the way,
-    /// setting only `parts` of the edit (`None`: the decomposition's default,
-    /// [`AlbedoParts::default_for`]).
+    /// setting only `parts` of the edit (`None`: the harmonizer's default for
+    /// the decomposition, [`AlbedoHarmonizer::default_parts`]).
     Auto {
         strength: f32,
         #[serde(default)]
@@ -450,35 +450,11 @@ mod tests {
 
     #[test]
     fn with_rgb_shading_the_auto_albedo_edit_keeps_the_colour() {
-        let (w, h) = (24, 16);
-        let mut mask = Plane::filled(w, h, 0.0);
-        for y in 4..12 {
-            for x in 6..18 {
-                mask.set(x, y, 1.0);
-            }
-        }
         // A red object in a blue room: the classical case moves its colour.
-        let albedo = Rgb::from_vec(
-            w,
-            h,
-            (0..w * h)
-                .map(|i| {
-                    if mask.data[i] > 0.0 {
-                        [0.7, 0.2, 0.2]
-                    } else {
-                        [0.2, 0.3, 0.7]
-                    }
-                })
-                .collect(),
-        )
-        .unwrap();
-        let mut object = ObjectAnalysis::facing(
-            albedo.clone(),
-            mask,
-            Intrinsic::grey(albedo, Plane::filled(w, h, 1.0)),
-        );
+        let mut object = ObjectAnalysis::red_in_blue_room();
         let grey = auto_albedo_edit(&StatisticsHarmonizer, &object, 1.0, None).unwrap();
         assert!(grey.white_balance != [1.0; 3], "{grey:?}");
+        let (w, h) = (object.mask.width, object.mask.height);
         object.intrinsic.tint = Some(Rgb::filled(w, h, [1.0; 3]));
         let rgb = auto_albedo_edit(&StatisticsHarmonizer, &object, 1.0, None).unwrap();
         // With RGB shading nothing follows the surroundings (the curve is per
