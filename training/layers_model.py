@@ -112,3 +112,42 @@ class DepthNet(NormalsNet):
 
     def forward(self, x):
         return self.features(x)
+
+
+class LightNet(nn.Module):
+    """The learned light direction of a background, with the normals net's encoder.
+
+    Input [N,4,H,W] as the normals net for a whole scene (sRGB, mask plane
+    zeros). The encoder and its global-context branch carry the normals
+    net's names, so training starts from the shipped normals net's body
+    (the geometry it knows). Then the bottleneck's mean and max over the
+    image (where the shadows and lit faces are matters less than that they
+    are there) go through a small MLP to the toward-light direction in
+    camera space (x right, y up, z toward the viewer). Output [N,3], unit
+    length. The last layer starts at zero with the bias of the app's neutral
+    light (above-front), so an untrained net says what the classical prior
+    says.
+    """
+
+    def __init__(self, widths=(24, 40, 64, 96, 144), hidden=128, in_channels=IN_CHANNELS):
+        super().__init__()
+        w = list(widths)
+        self.in_channels, self.out_channels = in_channels, 3
+        self.enc = nn.ModuleList([nn.Sequential(Down(in_channels, w[0]), conv(w[0], w[0]))])
+        for i in range(1, LEVELS):
+            self.enc.append(nn.Sequential(Down(w[i - 1], w[i]), conv(w[i], w[i])))
+        self.mid = nn.Sequential(conv(w[-1], w[-1]), conv(w[-1], w[-1]))
+        self.glob = nn.Sequential(nn.Conv2d(w[-1], w[-1], 1), nn.ReLU(inplace=True), nn.Conv2d(w[-1], w[-1], 1))
+        self.head = nn.Sequential(nn.Linear(2 * w[-1], hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 3))
+        nn.init.zeros_(self.head[-1].weight)
+        with torch.no_grad():
+            self.head[-1].bias.copy_(torch.tensor([0.0, 0.5, 0.866]))
+
+    def forward(self, x):
+        h = x
+        for e in self.enc:
+            h = e(h)
+        h = self.mid(h)
+        h = h + self.glob(h.mean(dim=(2, 3), keepdim=True))
+        pooled = torch.cat([h.mean(dim=(2, 3)), h.amax(dim=(2, 3))], 1)
+        return F.normalize(self.head(pooled), dim=1)

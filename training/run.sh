@@ -21,6 +21,10 @@
 #                              the re-shader fine-tuned on inputs built with the learned layers
 #                              (assets/models/reshade.onnx from the previous one; RESHADE_INIT
 #                              names another start; MODEL_CARD.md)
+#   training/run.sh setup render-lights render-lights-held-out train-light export-light \
+#       render-held-out eval-light
+#                              the learned light direction (assets/models/light.onnx,
+#                              LIGHT_MODEL_CARD.md; its body starts from the shipped normals net)
 #   training/run.sh setup render-held-out eval-albedo
 #                              the albedo harmonization's default parts (composite_eval.py,
 #                              photo_compare.py; README "Albedo harmonization")
@@ -119,6 +123,24 @@ eval_albedo() {
   nice -n 19 "$PY" training/photo_compare.py --a "--albedo-parts exposure,curve" --b "" \
     --out training/data/photos_albedo
 }
+# The learned light direction (assets/models/light.onnx, LIGHT_MODEL_CARD.md): LIGHT_SCENES
+# layouts with props from id 200000 (3 lights each), 60 held-out from 290000, then the
+# direction error on those and on the re-shader's held-out backgrounds (light_eval.py).
+LIGHT_SCENES=${LIGHT_SCENES:-1000}
+render_lights() { nice -n 19 "$PY" training/render/lights.py --start 200000 --count "$LIGHT_SCENES"; }
+render_lights_held_out() {
+  nice -n 19 "$PY" training/render/lights.py --out training/data/lights_held --start 290000 --count 60
+}
+train_light() { nice -n 19 "$PY" training/light_train.py --minutes "$MINUTES"; }
+export_light() { nice -n 19 "$PY" training/light_export.py --json training/light_export_results.json; }
+eval_light() {
+  for split in select test; do
+    nice -n 19 "$PY" training/light_eval.py --split $split --json training/light_eval_$split.json
+    nice -n 19 "$PY" training/composite_eval.py --split $split --json training/composite_eval_light_$split.json \
+      --variant "learned=" --variant "classical=--model light=classical"
+  done
+  nice -n 19 "$PY" training/photo_compare.py --a "--model light=classical" --b "" --out training/data/photos_light
+}
 shadow_eval() {
   for split in select test; do
     nice -n 19 "$PY" training/shadow_eval.py --split $split --json training/shadow_eval_$split.json
@@ -138,6 +160,8 @@ for s in "${steps[@]}"; do
     photos-layers) photos_layers ;; light-fit-check) light_fit_check ;;
     train-intrinsic) train_intrinsic ;; export-intrinsic) export_intrinsic ;;
     train-depth) train_depth ;; export-depth) export_depth ;;
+    render-lights) render_lights ;; render-lights-held-out) render_lights_held_out ;;
+    train-light) train_light ;; export-light) export_light ;; eval-light) eval_light ;;
     prepare-reshade-layers) prepare_reshade_layers ;; train-reshade-layers) train_reshade_layers ;;
     export-reshade-layers) export_reshade_layers ;; eval-reshade-layers) eval_reshade_layers ;;
     *) echo "unknown step $s" >&2; exit 2 ;;
