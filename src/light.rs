@@ -272,9 +272,19 @@ pub fn valid_pixels(image: &Rgb, exclude: Option<&Plane>) -> Plane {
 /// Fewest pixels a fit accepts.
 pub const MIN_FIT_PIXELS: usize = 16;
 
-/// Fits `(l, c)` to `shading ~ n . l + c` over pixels with `weight > 0`
-/// (weights are used as least-squares weights), subject to `l_z >= 0`, `c >= 0`.
-pub fn fit_light(shading: &Plane, normals: &Normals, weight: &Plane) -> Result<LightFit> {
+/// Least-squares sums of a fit with `K` unknowns: `(M, b, sum w s^2, pixels, sum w)`.
+type Sums<const K: usize> = ([[f64; K]; K], [f64; K], f64, usize, f64);
+
+/// Weighted normal equations of `shading ~ theta . features(n)` over pixels
+/// with `weight > 0` (an error below [`MIN_FIT_PIXELS`]). Accumulated in f64
+/// over fixed chunks summed in order, so the result does not depend on how
+/// rayon splits the work (a near-singular fit must be repeatable).
+fn normal_equations<const K: usize>(
+    shading: &Plane,
+    normals: &Normals,
+    weight: &Plane,
+    features: impl Fn(Vec3) -> [f64; K] + Sync,
+) -> Result<Sums<K>> {
     if (shading.width, shading.height) != (normals.width, normals.height)
         || (shading.width, shading.height) != (weight.width, weight.height)
     {
@@ -282,24 +292,20 @@ pub fn fit_light(shading: &Plane, normals: &Normals, weight: &Plane) -> Result<L
             "light fit: shading, normals and weights differ in size".into(),
         ));
     }
-    // Accumulate the normal equations M theta = b with x = (nx, ny, nz, 1), in
-    // f64, over fixed chunks summed in order, so the result does not depend on
-    // how rayon splits the work (a near-singular fit must be repeatable).
-    type Acc = ([[f64; 4]; 4], [f64; 4], f64, usize, f64);
     const CHUNK: usize = 4096;
-    let partials: Vec<Acc> = shading
+    let partials: Vec<Sums<K>> = shading
         .data
         .par_chunks(CHUNK)
         .zip(normals.data.par_chunks(CHUNK))
         .zip(weight.data.par_chunks(CHUNK))
         .map(|((s, n), w)| {
-            let mut acc: Acc = ([[0.0; 4]; 4], [0.0; 4], 0.0, 0, 0.0);
+            let mut acc: Sums<K> = ([[0.0; K]; K], [0.0; K], 0.0, 0, 0.0);
             for ((&s, nrm), &w) in s.iter().zip(n).zip(w) {
                 if w > 0.0 && s.is_finite() && nrm.is_finite() {
-                    let x = [f64::from(nrm.x), f64::from(nrm.y), f64::from(nrm.z), 1.0];
+                    let x = features(*nrm);
                     let (w, s) = (f64::from(w), f64::from(s));
-                    for i in 0..4 {
-                        for j in i..4 {
+                    for i in 0..K {
+                        for j in i..K {
                             acc.0[i][j] += w * x[i] * x[j];
                         }
                         acc.1[i] += w * x[i] * s;
@@ -312,29 +318,38 @@ pub fn fit_light(shading: &Plane, normals: &Normals, weight: &Plane) -> Result<L
             acc
         })
         .collect();
-    let (mut m, mut b, mut ss, mut count, mut wsum) =
-        ([[0.0f64; 4]; 4], [0.0f64; 4], 0.0f64, 0usize, 0.0f64);
+    let mut total: Sums<K> = ([[0.0; K]; K], [0.0; K], 0.0, 0, 0.0);
     for p in &partials {
-        for i in 0..4 {
-            for j in 0..4 {
-                m[i][j] += p.0[i][j];
+        for i in 0..K {
+            for j in 0..K {
+                total.0[i][j] += p.0[i][j];
             }
-            b[i] += p.1[i];
+            total.1[i] += p.1[i];
         }
-        ss += p.2;
-        count += p.3;
-        wsum += p.4;
+        total.2 += p.2;
+        total.3 += p.3;
+        total.4 += p.4;
     }
-    if count < MIN_FIT_PIXELS {
+    if total.3 < MIN_FIT_PIXELS {
         return Err(Error::Invalid(format!(
-            "light fit: only {count} valid background pixels (need {MIN_FIT_PIXELS}; the image may be too dark or clipped)"
+            "light fit: only {} valid background pixels (need {MIN_FIT_PIXELS}; the image may be too dark or clipped)",
+            total.3
         )));
     }
-    for i in 0..4 {
+    for i in 0..K {
         for j in 0..i {
-            m[i][j] = m[j][i];
+            total.0[i][j] = total.0[j][i];
         }
     }
+    Ok(total)
+}
+
+/// Fits `(l, c)` to `shading ~ n . l + c` over pixels with `weight > 0`
+/// (weights are used as least-squares weights), subject to `l_z >= 0`, `c >= 0`.
+pub fn fit_light(shading: &Plane, normals: &Normals, weight: &Plane) -> Result<LightFit> {
+    let (m, b, ss, count, wsum) = normal_equations(shading, normals, weight, |n| {
+        [f64::from(n.x), f64::from(n.y), f64::from(n.z), 1.0]
+    })?;
     // Where the normals leave the fit undetermined (e.g. a layout prior with
     // only a wall and a floor says nothing about horizontal light, nor how to
     // split frontal light from ambient), a weak Tikhonov term picks the
@@ -363,6 +378,86 @@ pub fn fit_light(shading: &Plane, normals: &Normals, weight: &Plane) -> Result<L
         valid_pixels: count,
         rms: (cost.max(0.0) / wsum).sqrt() as f32,
     })
+}
+
+/// `fit` with its direction replaced by `direction` (normalised here), its
+/// strength and ambient kept, and its residual recomputed for the new light
+/// under the rendered model `S ~ s max(n . d, 0) + c`: how a learned
+/// direction enters ([`LightEstimator`]). The level stays the least-squares
+/// fit's because a fit of only strength and ambient along a given direction
+/// was measured worse: on the layout prior's floor and wall, cast shadows
+/// and texture in the shading make it put all the light into ambient (a
+/// flat object; `cone_org.jpeg`) or none (held-out "select" composites:
+/// 15.28 dB, against 15.54 dB keeping the fit's level; README "Learned
+/// light").
+pub fn with_direction(
+    fit: LightFit,
+    direction: Vec3,
+    shading: &Plane,
+    normals: &Normals,
+    weight: &Plane,
+) -> Result<LightFit> {
+    let d = direction.normalize_or_zero();
+    if !d.is_finite() || d == Vec3::ZERO {
+        return Err(Error::Invalid(
+            "light fit: the light direction is zero or not finite".into(),
+        ));
+    }
+    let (m, b, ss, count, wsum) = normal_equations(shading, normals, weight, |n| {
+        [f64::from(n.dot(d).max(0.0)), 1.0]
+    })?;
+    let light = Light {
+        // A strength of exactly 0 would lose the direction (a zero vector
+        // reads as +z); a vanishing one keeps it for the editor and the shadow.
+        direction: d * fit.light.strength().max(1e-9),
+        ..fit.light
+    };
+    let theta = [f64::from(light.strength()), f64::from(light.ambient)];
+    Ok(LightFit {
+        light,
+        valid_pixels: count,
+        rms: ((quad_cost(&m, &b, &theta) + ss).max(0.0) / wsum).sqrt() as f32,
+    })
+}
+
+/// Estimates a background's light from its image and its decomposition: the
+/// `light` stage. The classical [`FittedLight`] fits everything to the
+/// shading; a learned one (`infer::adapters::light`) reads the direction
+/// from the image and keeps the fit's level ([`with_direction`]).
+pub trait LightEstimator: Send + Sync {
+    /// A short name for messages and `relight models`.
+    fn name(&self) -> &str;
+
+    /// The light of `image` (linear RGB) from its `shading` (luminance) and
+    /// `normals`, over the pixels with `valid > 0`.
+    fn estimate(
+        &self,
+        image: &Rgb,
+        shading: &Plane,
+        normals: &Normals,
+        valid: &Plane,
+    ) -> Result<LightFit>;
+}
+
+/// The classical light stage: [`fit_light`] on the shading and normals
+/// alone (the image is not read).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FittedLight;
+
+impl LightEstimator for FittedLight {
+    fn name(&self) -> &str {
+        "classical least-squares fit"
+    }
+
+    fn estimate(
+        &self,
+        _image: &Rgb,
+        shading: &Plane,
+        normals: &Normals,
+        valid: &Plane,
+    ) -> Result<LightFit> {
+        fit_light(shading, normals, valid)
+    }
 }
 
 /// Most a fitted colour channel may differ from the luminance, either way:
@@ -464,10 +559,10 @@ fn unit_color(rgb: [f32; 3], fallback: [f64; 3]) -> [f32; 3] {
 }
 
 /// `theta^T M theta - 2 b^T theta` (the cost without the constant `sum w s^2`).
-fn quad_cost(m: &[[f64; 4]; 4], b: &[f64; 4], t: &[f64; 4]) -> f64 {
+fn quad_cost<const K: usize>(m: &[[f64; K]; K], b: &[f64; K], t: &[f64; K]) -> f64 {
     let mut c = 0.0;
-    for i in 0..4 {
-        for j in 0..4 {
+    for i in 0..K {
+        for j in 0..K {
             c += t[i] * m[i][j] * t[j];
         }
         c -= 2.0 * b[i] * t[i];
@@ -689,6 +784,42 @@ mod tests {
         assert!((fit.light.ambient - 0.15).abs() < 1e-4);
         assert!(fit.rms < 1e-4);
         assert_eq!(fit.valid_pixels, 64 * 48);
+    }
+
+    #[test]
+    fn a_new_direction_keeps_the_level_and_gets_its_residual() {
+        let n = test_normals(64, 48);
+        let l = Vec3::new(0.6, 0.5, 0.3);
+        // The clamped Lambertian the app renders, plus ambient.
+        let s = n.map(|nn| nn.dot(l).max(0.0) + 0.2);
+        let w = Plane::filled(64, 48, 1.0);
+        let fit = fit_light(&s, &n, &w).unwrap();
+        let right = with_direction(fit, l * 7.0, &s, &n, &w).unwrap();
+        assert!((right.light.unit_direction() - l.normalize()).length() < 1e-5);
+        assert!((right.light.strength() - fit.light.strength()).abs() < 1e-5);
+        assert_eq!(right.light.ambient, fit.light.ambient);
+        assert_eq!(right.valid_pixels, fit.valid_pixels);
+        // The residual is the new light's: the true direction at the true
+        // level explains the shading exactly, another direction does not.
+        let exact = Light::new(l, l.length(), 0.2);
+        let exact_fit = LightFit {
+            light: exact,
+            ..fit
+        };
+        assert!(with_direction(exact_fit, l, &s, &n, &w).unwrap().rms < 1e-5);
+        let wrong = with_direction(exact_fit, -l, &s, &n, &w).unwrap();
+        assert!(wrong.rms > 0.1, "{}", wrong.rms);
+        // A zero strength keeps the direction.
+        let dark = LightFit {
+            light: Light::new(l, 0.0, 0.3),
+            ..fit
+        };
+        let kept = with_direction(dark, Vec3::X, &s, &n, &w).unwrap();
+        assert!((kept.light.unit_direction() - Vec3::X).length() < 1e-5);
+        assert!(with_direction(fit, Vec3::ZERO, &s, &n, &w).is_err());
+        assert!(with_direction(fit, Vec3::NAN, &s, &n, &w).is_err());
+        let none = Plane::filled(64, 48, 0.0);
+        assert!(with_direction(fit, l, &s, &n, &none).is_err());
     }
 
     #[test]

@@ -14,6 +14,7 @@ use relight::harmonize::AlbedoHarmonizer;
 use relight::infer::adapters::albedo::OnnxHarmonizer;
 use relight::infer::adapters::depth::OnnxDepth;
 use relight::infer::adapters::intrinsic::OnnxIntrinsic;
+use relight::infer::adapters::light::OnnxLight;
 use relight::infer::adapters::normals::OnnxNormals;
 use relight::infer::adapters::reshade::OnnxReshader;
 use relight::infer::adapters::Runner;
@@ -22,7 +23,7 @@ use relight::infer::fallback::{Fallback, Warnings};
 use relight::infer::tiling::Planar;
 use relight::infer::{backend, build_stages, BackendChoice, BackendKind, Model, Slot};
 use relight::intrinsic::IntrinsicEstimator;
-use relight::light::LightOrigin;
+use relight::light::{LightEstimator, LightOrigin};
 use relight::normals::NormalsEstimator;
 use relight::reshade::{NoReshade, ReshadeInput, Reshader};
 
@@ -270,6 +271,49 @@ fn the_shipped_depth_model_fits_its_contract_and_reads_the_mask() {
     assert_ne!(scene, object, "the mask channel changed nothing");
 }
 
+/// The shipped light network: loads on tract, fits the four-channel
+/// contract, and reads a unit direction that follows the image (mirroring a
+/// lopsided scene moves the light to the other side).
+#[test]
+fn the_shipped_light_model_fits_its_contract_and_reads_the_image() {
+    use relight::infer::builtin;
+    tract();
+    let bytes = builtin::LIGHT_ONNX.expect("a light model ships");
+    let model = Model::from_bytes(bytes, Path::new(builtin::LIGHT_NAME)).unwrap();
+    assert_eq!(
+        relight::infer::slots::input_channels(Slot::Light, &model),
+        4
+    );
+    let cfg = SlotConfig {
+        size: Some(builtin::LIGHT_SIZE),
+        ..SlotConfig::default()
+    };
+    let l = OnnxLight::new(Runner::new(Slot::Light, Arc::new(model), &cfg).unwrap());
+    let (img, _) = grey_disc();
+    let d = l.direction(&img).unwrap();
+    assert!((d.length() - 1.0).abs() < 1e-4, "{d}");
+    // Bright on the left, dark on the right, and its mirror image.
+    let (w, h) = (240, 160);
+    let ramp = |flip: bool| {
+        let mut im = Rgb::filled(w, h, [0.0; 3]);
+        for y in 0..h {
+            for x in 0..w {
+                let u = if flip { w - 1 - x } else { x } as f32 / w as f32;
+                im.set(x, y, [0.8 - 0.7 * u; 3]);
+            }
+        }
+        im
+    };
+    let (a, b) = (
+        l.direction(&ramp(false)).unwrap(),
+        l.direction(&ramp(true)).unwrap(),
+    );
+    assert!(
+        (a - b).length() > 1e-3,
+        "the image changed nothing: {a} {b}"
+    );
+}
+
 #[test]
 fn depth_is_normalised_disparity() {
     let cfg = SlotConfig {
@@ -338,6 +382,89 @@ fn albedo_parameters_become_the_edit() {
     assert!(e.white_balance[0] > e.white_balance[1] && e.white_balance[1] > e.white_balance[2]);
     let half = h.estimate(&albedo, &mask, 0.5).unwrap();
     assert!((half.exposure - 0.25).abs() < 1e-6);
+}
+
+/// A side wall (left third, facing right), a floor (middle, facing up) and a
+/// back wall (right third, facing the viewer) lit by `s max(n . d, 0) + c`.
+fn floor_and_wall(d: Vec3, s: f32, c: f32) -> (Normals, Plane) {
+    let (w, h) = (66, 48);
+    let mut n = Normals::filled(w, h, Vec3::Z);
+    for y in 0..h {
+        for x in 0..2 * w / 3 {
+            n.set(
+                x,
+                y,
+                if x < w / 3 {
+                    Vec3::new(0.8, 0.0, 0.6)
+                } else {
+                    Vec3::Y
+                },
+            );
+        }
+    }
+    let shading = n.map(|nn| s * nn.dot(d.normalize()).max(0.0) + c);
+    (n, shading)
+}
+
+#[test]
+fn a_light_model_gives_the_direction_and_the_fit_its_level() {
+    let l = OnnxLight::new(runner(
+        Slot::Light,
+        "light_colour.onnx",
+        &SlotConfig::default(),
+    ));
+    // [mean r - mean b, 0.5, 0.5] of the sRGB input: red is lit from the right.
+    let red = Rgb::filled(300, 200, [0.6, 0.05, 0.0]);
+    let d = l.direction(&red).unwrap();
+    assert!((d.length() - 1.0).abs() < 1e-5);
+    assert!(d.x > 0.5 && (d.y - d.z).abs() < 1e-5, "{d}");
+    let blue = Rgb::filled(120, 260, [0.0, 0.05, 0.6]);
+    assert!(l.direction(&blue).unwrap().x < -0.5);
+    assert_eq!(l.input_size(300, 200), (192, 128));
+    assert_eq!(l.input_size(120, 260), (96, 192));
+    // Strength and ambient stay the least-squares fit's; the direction is the model's.
+    let (n, shading) = floor_and_wall(Vec3::new(-0.3, 0.8, 0.5), 0.7, 0.2);
+    let valid = Plane::filled(66, 48, 1.0);
+    let img = Rgb::filled(66, 48, [0.6, 0.05, 0.0]);
+    let fit = l.estimate(&img, &shading, &n, &valid).unwrap();
+    let classical = relight::light::fit_light(&shading, &n, &valid).unwrap();
+    assert!((fit.light.unit_direction() - d).length() < 1e-4);
+    assert!((fit.light.strength() - classical.light.strength()).abs() < 1e-5);
+    assert_eq!(fit.light.ambient, classical.light.ambient);
+    assert!(fit.rms > classical.rms, "another direction explains less");
+}
+
+#[test]
+fn a_light_model_that_fails_leaves_the_classical_fit_and_a_warning() {
+    let mut cfg = Config {
+        backend: Some(BackendChoice::Tract),
+        ..Config::default()
+    };
+    cfg.set_model(Slot::Light, fixture("light_zero.onnx"));
+    let setup = build_stages(&cfg, None);
+    assert!(setup.stages.light.name().contains("light_zero.onnx"));
+    let (n, shading) = floor_and_wall(Vec3::new(0.0, 0.6, 0.8), 0.7, 0.2);
+    let valid = Plane::filled(66, 48, 1.0);
+    let img = Rgb::filled(66, 48, [0.3; 3]);
+    let fit = setup
+        .stages
+        .light
+        .estimate(&img, &shading, &n, &valid)
+        .unwrap();
+    let classical = relight::light::fit_light(&shading, &n, &valid).unwrap();
+    assert_eq!(fit.light, classical.light);
+    let w = setup.warnings.snapshot();
+    assert!(
+        w.iter()
+            .any(|m| m.contains("light_zero.onnx") && m.contains("zero")),
+        "{w:?}"
+    );
+    // `classical` runs the fit without a model.
+    let mut classical_cfg = Config::default();
+    classical_cfg.set_model(Slot::Light, PathBuf::from("classical"));
+    let c = build_stages(&classical_cfg, None);
+    assert_eq!(c.stages.light.name(), "classical least-squares fit");
+    assert!(c.slots[Slot::Light.index()].model_source.is_none());
 }
 
 #[test]
@@ -452,8 +579,13 @@ fn build_stages_uses_models_and_falls_back_on_bad_ones() {
         .iter()
         .any(|m| m.contains("reshade_affine.onnx") && m.contains("[1, 3, H, W]")));
     let slots = &setup.slots;
-    assert!(slots[4].model.is_some() && slots[4].error.is_none());
-    assert!(slots[2].model.is_some() && slots[2].error.is_some());
+    assert!(
+        slots[Slot::Reshade.index()].model.is_some()
+            && slots[Slot::Reshade.index()].error.is_none()
+    );
+    assert!(
+        slots[Slot::Depth.index()].model.is_some() && slots[Slot::Depth.index()].error.is_some()
+    );
     // Defaults: no warnings; no model but the shipped re-shader (when it is the default).
     let plain = build_stages(&Config::default(), None);
     assert!(plain.warnings.snapshot().is_empty());
@@ -471,7 +603,8 @@ fn build_stages_uses_models_and_falls_back_on_bad_ones() {
         let shipped = (s.slot == Slot::Reshade && relight::infer::builtin::RESHADE_BY_DEFAULT)
             || (s.slot == Slot::Normals && relight::infer::builtin::NORMALS_ONNX.is_some())
             || (s.slot == Slot::Intrinsic && relight::infer::builtin::INTRINSIC_ONNX.is_some())
-            || (s.slot == Slot::Depth && relight::infer::builtin::DEPTH_ONNX.is_some());
+            || (s.slot == Slot::Depth && relight::infer::builtin::DEPTH_ONNX.is_some())
+            || (s.slot == Slot::Light && relight::infer::builtin::LIGHT_ONNX.is_some());
         assert_eq!(s.model_source.is_some(), shipped, "{:?}", s.slot);
     }
 }

@@ -661,6 +661,41 @@ fn the_shipped_normals_network_is_the_default_and_classical_is_selectable() {
 }
 
 #[test]
+fn the_shipped_light_network_is_the_default_and_classical_is_selectable() {
+    let dir = tempfile::tempdir().unwrap();
+    let [bg, _, _] = scene(dir.path());
+    let name = relight::infer::builtin::LIGHT_NAME;
+    let run = |extra: &[&str]| {
+        let mut args = vec!["--backend", "tract", "-v"];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["estimate-light", "--json", "--image", s(&bg)]);
+        let o = relight(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let light: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        (light, stderr(&o))
+    };
+    let (learned, err) = run(&[]);
+    assert!(
+        err.contains(&format!("light: onnx {name}")) && !err.contains("warning"),
+        "{err}"
+    );
+    let (classical, err) = run(&["--model", "light=classical"]);
+    assert!(err.contains("light: classical least-squares fit"), "{err}");
+    assert!(!err.contains(name), "{err}");
+    assert_ne!(
+        learned["direction"], classical["direction"],
+        "the learned light changed nothing"
+    );
+    let out = relight(&["--backend", "tract", "models"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(
+        stdout(&out).contains(&format!("light: model {name}")),
+        "{}",
+        stdout(&out)
+    );
+}
+
+#[test]
 fn the_shipped_depth_network_is_the_default_and_classical_is_selectable() {
     let dir = tempfile::tempdir().unwrap();
     let name = relight::infer::builtin::DEPTH_NAME;

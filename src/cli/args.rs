@@ -27,10 +27,11 @@ pub struct Cli {
     /// relight/config.toml, e.g. ~/.config/relight/config.toml).
     #[arg(long, global = true, value_name = "F")]
     pub config: Option<PathBuf>,
-    /// Run an ONNX model in a slot: intrinsic, normals, depth, albedo or
-    /// reshade. PATH `builtin` selects the built-in (the shipped network for
-    /// intrinsic, normals, depth and reshade), `classical` the classical
-    /// estimator (for reshade: none). Repeatable.
+    /// Run an ONNX model in a slot: intrinsic, normals, depth, albedo, light
+    /// or reshade. PATH `builtin` selects the built-in (the shipped network
+    /// for intrinsic, normals, depth, light and reshade), `classical` the
+    /// classical estimator (for light: the least-squares fit; for reshade:
+    /// none). Repeatable.
     #[arg(long = "model", global = true, value_name = "SLOT=PATH", value_parser = parse_model)]
     pub models: Vec<(Slot, PathBuf)>,
 }
@@ -269,7 +270,9 @@ pub struct EstimateLightArgs {
     #[arg(long, value_name = "BG")]
     pub image: PathBuf,
     /// Normals to use instead of the built-in estimate: a PNG storing
-    /// (n + 1) / 2 linearly, same size as the image.
+    /// (n + 1) / 2 linearly, same size as the image. The whole light,
+    /// direction included, is then fitted to them (the light network is not
+    /// used).
     #[arg(long, value_name = "N.png")]
     pub normals: Option<PathBuf>,
     /// Print the light as JSON instead of text.

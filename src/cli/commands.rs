@@ -569,6 +569,8 @@ fn estimate_light_cmd(a: &EstimateLightArgs, setup: &StageSetup, verbose: bool) 
             let mut scene = analyse_scene(stages, scene_image(&image, &opts), None, no_progress)?;
             let n =
                 relight::resample::resize_normals(&normals, scene.image.width, scene.image.height);
+            // Given normals are the user's answer to the fit's blind spot:
+            // the direction is fitted to them, not read by the light stage.
             let fit = relight::light::fit_light(&scene.intrinsic.shading, &n, &scene.valid)
                 .with_context(|| format!("light fit with the given normals: {}", np.display()))?;
             scene.colors = relight::pipeline::scene_light_colors(
@@ -609,10 +611,11 @@ fn estimate_light_cmd(a: &EstimateLightArgs, setup: &StageSetup, verbose: bool) 
     if verbose {
         if let Some(f) = scene.fit {
             eprintln!(
-                "fit over {} pixels, rms {:.4}; normals: {}",
+                "fit over {} pixels, rms {:.4}; normals: {}; light: {}",
                 f.valid_pixels,
                 f.rms,
-                stages.normals.name()
+                stages.normals.name(),
+                stages.light.name()
             );
         }
     }

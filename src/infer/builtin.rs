@@ -1,6 +1,6 @@
 //! Models compiled into the binary (DESIGN §3: the shipped networks live in
 //! `assets/models/` and work offline): the re-shader and the intrinsic,
-//! normals and depth networks.
+//! normals, depth and light networks.
 //!
 //! The project's re-shading model is trained in `training/` and exported to
 //! `assets/models/reshade.onnx`; it is embedded here, checked against the
@@ -68,3 +68,19 @@ pub const DEPTH_NAME: &str = "built-in assets/models/depth.onnx";
 /// The embedded depth model's working long side: the normals net's scales
 /// (whole scenes at 224-320 px, object crops at 128-224 px).
 pub const DEPTH_SIZE: usize = 256;
+
+/// The embedded `assets/models/light.onnx`: the direction toward a
+/// background's light (sRGB + a zero plane in, a camera-space direction
+/// out), trained in `training/` (`light_train.py` on `render/lights.py`
+/// scenes with props; model card `assets/models/LIGHT_MODEL_CARD.md`). It
+/// is the default of the `light` slot; `--model light=classical` selects
+/// the classical least-squares fit of the direction to the shading and
+/// normals, which also stays the fallback when the network cannot run.
+pub const LIGHT_ONNX: Option<&[u8]> = Some(include_bytes!("../../assets/models/light.onnx"));
+
+/// How the embedded light model is named in messages and `relight models`.
+pub const LIGHT_NAME: &str = "built-in assets/models/light.onnx";
+
+/// The embedded light model's working long side: it learned backgrounds at
+/// 128-224 px (`training/light_train.py`).
+pub const LIGHT_SIZE: usize = 192;

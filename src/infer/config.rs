@@ -107,8 +107,8 @@ pub struct SlotConfig {
     /// The `.onnx` file; `None` (or `builtin`) for the built-in stage.
     pub path: Option<PathBuf>,
     /// Working long side in pixels (default per slot: intrinsic and normals
-    /// 768, depth 518, albedo 256, reshade 256; the shipped normals network
-    /// always runs at its own 256), at most 4096.
+    /// 768, depth 518, albedo 256, light 192, reshade 256; the shipped
+    /// normals network always runs at its own 256), at most 4096.
     pub size: Option<usize>,
     /// H and W are padded to a multiple of this (default 32).
     pub multiple: Option<usize>,
@@ -200,6 +200,7 @@ pub struct Models {
     pub depth: Option<SlotConfig>,
     #[serde(alias = "albedo-harmonizer")]
     pub albedo: Option<SlotConfig>,
+    pub light: Option<SlotConfig>,
     #[serde(alias = "reshader")]
     pub reshade: Option<SlotConfig>,
 }
@@ -321,6 +322,7 @@ impl Config {
             Slot::Normals => self.models.normals.as_mut(),
             Slot::Depth => self.models.depth.as_mut(),
             Slot::Albedo => self.models.albedo.as_mut(),
+            Slot::Light => self.models.light.as_mut(),
             Slot::Reshade => self.models.reshade.as_mut(),
         }
     }
@@ -333,6 +335,7 @@ impl Config {
             Slot::Normals => &self.models.normals,
             Slot::Depth => &self.models.depth,
             Slot::Albedo => &self.models.albedo,
+            Slot::Light => &self.models.light,
             Slot::Reshade => &self.models.reshade,
         };
         s.clone().unwrap_or_default()
@@ -366,6 +369,7 @@ impl Config {
             Slot::Normals => &mut self.models.normals,
             Slot::Depth => &mut self.models.depth,
             Slot::Albedo => &mut self.models.albedo,
+            Slot::Light => &mut self.models.light,
             Slot::Reshade => &mut self.models.reshade,
         };
         entry.get_or_insert_with(SlotConfig::default).path = Some(path);

@@ -10,6 +10,7 @@ use crate::depth::DepthEstimator;
 use crate::error::Result;
 use crate::harmonize::{AlbedoEdit, AlbedoHarmonizer, AlbedoParts};
 use crate::intrinsic::{Intrinsic, IntrinsicEstimator};
+use crate::light::{LightEstimator, LightFit};
 use crate::normals::NormalsEstimator;
 use crate::reshade::{ReshadeInput, Reshader};
 
@@ -136,6 +137,27 @@ impl AlbedoHarmonizer for Fallback<dyn AlbedoHarmonizer> {
     /// to the same parts).
     fn default_parts(&self, rgb_shading: bool) -> AlbedoParts {
         self.primary.default_parts(rgb_shading)
+    }
+}
+
+impl LightEstimator for Fallback<dyn LightEstimator> {
+    fn name(&self) -> &str {
+        self.primary.name()
+    }
+
+    fn estimate(
+        &self,
+        image: &Rgb,
+        shading: &Plane,
+        normals: &Normals,
+        valid: &Plane,
+    ) -> Result<LightFit> {
+        self.primary
+            .estimate(image, shading, normals, valid)
+            .or_else(|e| {
+                self.note(&e, self.builtin.name());
+                self.builtin.estimate(image, shading, normals, valid)
+            })
     }
 }
 

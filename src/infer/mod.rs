@@ -1,4 +1,4 @@
-//! Neural inference (DESIGN §3): ONNX models in five pluggable slots, run by
+//! Neural inference (DESIGN §3): ONNX models in six pluggable slots, run by
 //! ONNX Runtime when its library is found and by the pure-Rust tract
 //! backend otherwise.
 //!
@@ -9,13 +9,13 @@
 //! - [`session`]: one loaded model, its declared tensors and a forward pass;
 //!   [`tract`]: how the tract backend runs it (a plan per input shape).
 //! - [`slots`]: the slots (`intrinsic`, `normals`, `depth`, `albedo`,
-//!   `reshade`) and their I/O contracts, checked when a model loads.
+//!   `light`, `reshade`) and their I/O contracts, checked when a model loads.
 //! - [`config`]: the TOML configuration and `--model SLOT=PATH`.
 //! - [`adapters`]: DESIGN §1 buffers to and from each slot's tensors, at a
 //!   working size, padded and optionally tiled ([`tiling`]).
 //! - [`fallback`]: a failing model falls back to the classical stage with a warning.
 //! - [`stages`]: [`build_stages`], the `Stages` for a configuration.
-//! - [`builtin`]: models embedded in the binary (the shipped normals and re-shading networks).
+//! - [`builtin`]: models embedded in the binary (the shipped intrinsic, normals, depth, light and re-shading networks).
 //! - [`mod@bench`], [`npy`]: forward timings, and `.npy` input for `relight infer-npy`.
 //!
 //! A front end does:

@@ -1,4 +1,4 @@
-//! The five model slots and their I/O contracts, checked against what a
+//! The six model slots and their I/O contracts, checked against what a
 //! model declares when it is loaded.
 //!
 //! Common rules: NCHW `float32`, batch 1; input tensor 0 is the image, output
@@ -13,6 +13,7 @@
 //! | `normals` | `[1,3,H,W]` RGB in \[0,1\] (`input`, `normalize`), or `[1,4,H,W]`: the same plus the object's soft mask (all 0 for a whole scene; the built-in model) | `[1,3,H,W]` normals in the declared `convention` and `range` |
 //! | `depth` | `[1,3,H,W]` RGB in \[0,1\] (`input`, `normalize`) | `[1,1,H,W]` or `[1,H,W]` relative disparity (larger = closer) or depth (`output`) |
 //! | `albedo` | `[1,4,H,W]`: composite albedo linear RGB + object mask | `[1,6]`: exposure (stops), white-balance gains r, g, b, saturation, tone-curve exponent |
+//! | `light` | `[1,4,H,W]`: the background, sRGB RGB in \[0,1\], plus a plane of zeros (the shipped model), or `[1,3,H,W]` RGB | `[1,3]`: the direction toward the light, camera space, any length |
 //! | `reshade` | `[1,9,H,W]`, [`crate::reshade::INPUT_CHANNELS`] encoded by [`crate::reshade::encode_input`] (the paper's), or `[1,10,H,W]`: the same plus [`crate::reshade::LIGHT_SET_CHANNEL`] (the shipped model) | `[1,1,H,W]` inverse shading `1/(1+S)` |
 
 use std::str::FromStr;
@@ -31,19 +32,28 @@ pub enum Slot {
     Depth,
     /// Albedo harmonization (edit parameters).
     Albedo,
+    /// The background's light direction.
+    Light,
     /// Re-shading (refined shading from the paper's nine channels).
     Reshade,
 }
 
 impl Slot {
     /// Every slot, in pipeline order.
-    pub const ALL: [Slot; 5] = [
+    pub const ALL: [Slot; 6] = [
         Slot::Intrinsic,
         Slot::Normals,
         Slot::Depth,
         Slot::Albedo,
+        Slot::Light,
         Slot::Reshade,
     ];
+
+    /// The slot's position in [`Slot::ALL`].
+    #[must_use]
+    pub fn index(self) -> usize {
+        self as usize
+    }
 
     /// The slot's name in `--model SLOT=PATH` and `[models.SLOT]`.
     #[must_use]
@@ -53,6 +63,7 @@ impl Slot {
             Slot::Normals => "normals",
             Slot::Depth => "depth",
             Slot::Albedo => "albedo",
+            Slot::Light => "light",
             Slot::Reshade => "reshade",
         }
     }
@@ -66,6 +77,8 @@ impl Slot {
             // RGB, or RGB + the object's mask (0 for a whole scene: the built-ins).
             Slot::Normals | Slot::Depth => &[3, 4],
             Slot::Albedo => &[4],
+            // RGB + zeros (the normals net's scene input: the built-in), or RGB.
+            Slot::Light => &[4, 3],
             // The paper's nine, or nine + light_set (crate::reshade::LIGHT_SET_CHANNEL).
             Slot::Reshade => &[9, 10],
         }
@@ -79,6 +92,7 @@ impl Slot {
             Slot::Normals => &[3],
             Slot::Depth | Slot::Reshade => &[1],
             Slot::Albedo => &[6],
+            Slot::Light => &[3],
         }
     }
 
@@ -103,6 +117,8 @@ impl Slot {
             Slot::Intrinsic | Slot::Normals => 768,
             Slot::Depth => 518,
             Slot::Albedo => 256,
+            // The shipped light model learned backgrounds at 128-224 px.
+            Slot::Light => 192,
             Slot::Reshade => 256,
         }
     }
@@ -122,6 +138,9 @@ impl Slot {
             }
             Slot::Albedo => {
                 "input 0 float32 [1, 4, H, W] (albedo r, g, b linear, mask); output 0 float32 [1, 6] (exposure stops, wb r, wb g, wb b, saturation, curve)"
+            }
+            Slot::Light => {
+                "input 0 float32 [1, 4, H, W] (background r, g, b sRGB in [0,1], zeros) or [1, 3, H, W]; output 0 float32 [1, 3] (direction toward the light, camera space: x right, y up, z toward the viewer)"
             }
             Slot::Reshade => {
                 "input 0 float32 [1, 9, H, W] (mask, r, g, b, inv_shading, nx, ny, nz, depth) or [1, 10, H, W] (the same + light_set: 1 = light set by the user, 0 = estimated); output 0 float32 [1, 1, H, W] inverse shading 1/(1+S); H, W multiples of 32"
@@ -146,9 +165,10 @@ impl FromStr for Slot {
             "normals" | "normal" => Ok(Slot::Normals),
             "depth" => Ok(Slot::Depth),
             "albedo" | "albedo-harmonizer" | "albedo_harmonizer" | "harmonizer" => Ok(Slot::Albedo),
+            "light" => Ok(Slot::Light),
             "reshade" | "reshader" | "reshading" => Ok(Slot::Reshade),
             other => Err(format!(
-                "unknown model slot '{other}' (expected intrinsic, normals, depth, albedo or reshade)"
+                "unknown model slot '{other}' (expected intrinsic, normals, depth, albedo, light or reshade)"
             )),
         }
     }
@@ -203,9 +223,11 @@ fn check(slot: Slot, inputs: &[TensorInfo], outputs: &[TensorInfo]) -> Option<St
     let wanted = slot.output_channels();
     let fits = output.is_f32()
         && match (slot, output.shape.len()) {
-            (Slot::Albedo, 2) => dim_ok(output.shape[0], &[1]) && dim_ok(output.shape[1], wanted),
-            (Slot::Albedo, 1) => dim_ok(output.shape[0], wanted),
-            (Slot::Albedo, _) => false,
+            (Slot::Albedo | Slot::Light, 2) => {
+                dim_ok(output.shape[0], &[1]) && dim_ok(output.shape[1], wanted)
+            }
+            (Slot::Albedo | Slot::Light, 1) => dim_ok(output.shape[0], wanted),
+            (Slot::Albedo | Slot::Light, _) => false,
             (_, 4) => dim_ok(output.shape[0], &[1]) && dim_ok(output.shape[1], wanted),
             (Slot::Depth, 3) => dim_ok(output.shape[0], &[1]),
             _ => false,
@@ -215,6 +237,7 @@ fn check(slot: Slot, inputs: &[TensorInfo], outputs: &[TensorInfo]) -> Option<St
     } else {
         let expect = match slot {
             Slot::Albedo => "float32 [1, 6]".to_string(),
+            Slot::Light => "float32 [1, 3]".to_string(),
             Slot::Depth => "float32 [1, 1, H, W] or [1, H, W]".to_string(),
             _ => format!(
                 "float32 [1, {}, H, W]",
@@ -285,6 +308,9 @@ mod tests {
         for s in Slot::ALL {
             assert_eq!(s.name().parse::<Slot>(), Ok(s));
         }
+        for (i, s) in Slot::ALL.iter().enumerate() {
+            assert_eq!(s.index(), i);
+        }
         assert_eq!("reshader".parse::<Slot>(), Ok(Slot::Reshade));
         assert_eq!("albedo-harmonizer".parse::<Slot>(), Ok(Slot::Albedo));
         assert!("shading".parse::<Slot>().is_err());
@@ -317,6 +343,17 @@ mod tests {
             None
         );
         assert!(check(Slot::Albedo, &[t(&[1, 4, -1, -1])], &[t(&[1, 5])]).is_some());
+        assert_eq!(
+            check(Slot::Light, &[t(&[1, 4, -1, -1])], &[t(&[1, 3])]),
+            None
+        );
+        assert_eq!(
+            check(Slot::Light, &[t(&[1, 3, 192, 192])], &[t(&[3])]),
+            None
+        );
+        let v = check(Slot::Light, &[t(&[1, 4, -1, -1])], &[t(&[1, 3, -1, -1])]).unwrap();
+        assert!(v.contains("[1, 3]"), "{v}");
+        assert!(check(Slot::Light, &[t(&[1, 5, -1, -1])], &[t(&[1, 3])]).is_some());
         assert_eq!(
             check(
                 Slot::Intrinsic,

@@ -1,6 +1,6 @@
 //! Building the pipeline's [`Stages`] from the configuration: each slot
 //! with a model (a configured file, or the network embedded for
-//! `intrinsic`, `normals`, `depth` and `reshade`) gets its adapter wrapped in a [`Fallback`] to the
+//! `intrinsic`, `normals`, `depth`, `light` and `reshade`) gets its adapter wrapped in a [`Fallback`] to the
 //! classical built-in; a file that cannot be loaded or breaks its contract
 //! leaves the slot's default in place (the embedded network where one
 //! ships, else the classical estimator) and a warning. Used by the CLI and
@@ -12,6 +12,7 @@ use std::sync::Arc;
 use super::adapters::albedo::OnnxHarmonizer;
 use super::adapters::depth::{DepthNormals, OnnxDepth, DEFAULT_RELIEF};
 use super::adapters::intrinsic::OnnxIntrinsic;
+use super::adapters::light::OnnxLight;
 use super::adapters::normals::{ObjectNormals, OnnxNormals};
 use super::adapters::reshade::OnnxReshader;
 use super::adapters::Runner;
@@ -24,6 +25,7 @@ use super::slots::Slot;
 use crate::depth::DepthEstimator;
 use crate::harmonize::AlbedoHarmonizer;
 use crate::intrinsic::IntrinsicEstimator;
+use crate::light::LightEstimator;
 use crate::normals::NormalsEstimator;
 use crate::pipeline::Stages;
 use crate::reshade::Reshader;
@@ -72,6 +74,7 @@ pub fn needs_backend(cfg: &Config) -> bool {
         || (builtin::INTRINSIC_ONNX.is_some()
             && cfg.choice(Slot::Intrinsic) == ModelChoice::Builtin)
         || (builtin::DEPTH_ONNX.is_some() && cfg.choice(Slot::Depth) == ModelChoice::Builtin)
+        || (builtin::LIGHT_ONNX.is_some() && cfg.choice(Slot::Light) == ModelChoice::Builtin)
 }
 
 /// Builds the stages for `cfg` (backend started only when a slot needs it).
@@ -163,7 +166,8 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
     // (only `tile` and `overlap` honoured, as for normals), else the
     // classical Retinex, which is also the fallback when the network fails.
     let user_intrinsic = cfg.slot(Slot::Intrinsic);
-    let mut intrinsic = load(Slot::Intrinsic, &mut slots[0]).map(|r| (r, user_intrinsic.clone()));
+    let mut intrinsic = load(Slot::Intrinsic, &mut slots[Slot::Intrinsic.index()])
+        .map(|r| (r, user_intrinsic.clone()));
     if intrinsic.is_none() && cfg.choice(Slot::Intrinsic) != ModelChoice::Passthrough {
         if let Some(bytes) = builtin::INTRINSIC_ONNX {
             let own = SlotConfig {
@@ -177,7 +181,7 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
                 bytes,
                 builtin::INTRINSIC_NAME,
                 &own,
-                &mut slots[0],
+                &mut slots[Slot::Intrinsic.index()],
             )
             .map(|r| (r, own));
         }
@@ -198,8 +202,8 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
     // `normals_from_depth` (below): the built-in normals net is better than
     // normals differentiated from its own depth.
     let user_depth = cfg.slot(Slot::Depth);
-    let depth_model =
-        load(Slot::Depth, &mut slots[2]).map(|r| Arc::new(OnnxDepth::new(r, &user_depth)));
+    let depth_model = load(Slot::Depth, &mut slots[Slot::Depth.index()])
+        .map(|r| Arc::new(OnnxDepth::new(r, &user_depth)));
     let mut depth_stage = depth_model.clone();
     if depth_stage.is_none() && cfg.choice(Slot::Depth) != ModelChoice::Passthrough {
         if let Some(bytes) = builtin::DEPTH_ONNX {
@@ -209,8 +213,14 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
                 overlap: user_depth.overlap,
                 ..SlotConfig::default()
             };
-            depth_stage = embedded(Slot::Depth, bytes, builtin::DEPTH_NAME, &own, &mut slots[2])
-                .map(|r| Arc::new(OnnxDepth::new(r, &own)));
+            depth_stage = embedded(
+                Slot::Depth,
+                bytes,
+                builtin::DEPTH_NAME,
+                &own,
+                &mut slots[Slot::Depth.index()],
+            )
+            .map(|r| Arc::new(OnnxDepth::new(r, &own)));
         }
     }
     if let Some(d) = &depth_stage {
@@ -235,8 +245,9 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
     let choice = cfg.choice(Slot::Normals);
     let user_cfg = cfg.slot(Slot::Normals);
     let dc = cfg.slot(Slot::Depth);
-    let mut normals_model: Option<Arc<dyn NormalsEstimator>> = load(Slot::Normals, &mut slots[1])
-        .map(|r| Arc::new(OnnxNormals::new(r, &user_cfg)) as Arc<dyn NormalsEstimator>);
+    let mut normals_model: Option<Arc<dyn NormalsEstimator>> =
+        load(Slot::Normals, &mut slots[Slot::Normals.index()])
+            .map(|r| Arc::new(OnnxNormals::new(r, &user_cfg)) as Arc<dyn NormalsEstimator>);
     if normals_model.is_none()
         && choice == ModelChoice::Builtin
         && dc.normals_from_depth == Some(true)
@@ -261,7 +272,7 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
                 bytes,
                 builtin::NORMALS_NAME,
                 &own,
-                &mut slots[1],
+                &mut slots[Slot::Normals.index()],
             )
             .map(|r| {
                 Arc::new(ObjectNormals::new(
@@ -280,7 +291,7 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
             warnings.clone(),
         ));
     }
-    if let Some(r) = load(Slot::Albedo, &mut slots[3]) {
+    if let Some(r) = load(Slot::Albedo, &mut slots[Slot::Albedo.index()]) {
         let m: Arc<dyn AlbedoHarmonizer> = Arc::new(OnnxHarmonizer::new(r));
         stages.albedo = Arc::new(Fallback::new(
             m,
@@ -289,9 +300,37 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
             warnings.clone(),
         ));
     }
+    // Light: the configured file, else (absent or failed to load, and not
+    // `classical`) the embedded network at its own working size, else the
+    // classical fit, which is also the fallback when the network fails.
+    let mut light = load(Slot::Light, &mut slots[Slot::Light.index()]);
+    if light.is_none() && cfg.choice(Slot::Light) != ModelChoice::Passthrough {
+        if let Some(bytes) = builtin::LIGHT_ONNX {
+            let own = SlotConfig {
+                size: Some(builtin::LIGHT_SIZE),
+                ..SlotConfig::default()
+            };
+            light = embedded(
+                Slot::Light,
+                bytes,
+                builtin::LIGHT_NAME,
+                &own,
+                &mut slots[Slot::Light.index()],
+            );
+        }
+    }
+    if let Some(r) = light {
+        let m: Arc<dyn LightEstimator> = Arc::new(OnnxLight::new(r));
+        stages.light = Arc::new(Fallback::new(
+            m,
+            Arc::clone(&builtins.light),
+            "light",
+            warnings.clone(),
+        ));
+    }
     // Re-shading: the configured file, else (when it is absent or failed to
     // load, and not `none`) the embedded network, else the pass-through.
-    let mut reshade = load(Slot::Reshade, &mut slots[4]);
+    let mut reshade = load(Slot::Reshade, &mut slots[Slot::Reshade.index()]);
     if reshade.is_none() && cfg.choice(Slot::Reshade) != ModelChoice::Passthrough {
         if let Some(bytes) = builtin::RESHADE_ONNX {
             reshade = embedded(
@@ -299,7 +338,7 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
                 bytes,
                 builtin::RESHADE_NAME,
                 &cfg.slot(Slot::Reshade),
-                &mut slots[4],
+                &mut slots[Slot::Reshade.index()],
             );
         }
     }
@@ -318,6 +357,7 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
             Slot::Normals => stages.normals.name(),
             Slot::Depth => stages.depth.name(),
             Slot::Albedo => stages.albedo.name(),
+            Slot::Light => stages.light.name(),
             Slot::Reshade => stages.reshader.name(),
         }
         .to_string();
@@ -340,6 +380,7 @@ fn preload_builtins(cfg: &Config) -> Vec<(Slot, crate::Result<Model>)> {
         ),
         (Slot::Normals, builtin::NORMALS_ONNX, builtin::NORMALS_NAME),
         (Slot::Depth, builtin::DEPTH_ONNX, builtin::DEPTH_NAME),
+        (Slot::Light, builtin::LIGHT_ONNX, builtin::LIGHT_NAME),
         (Slot::Reshade, builtin::RESHADE_ONNX, builtin::RESHADE_NAME),
     ]
     .into_iter()

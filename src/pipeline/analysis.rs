@@ -8,7 +8,7 @@ use crate::buffer::{bounding_box, Normals, Plane, Rect, Rgb};
 use crate::error::{Error, Result};
 use crate::intrinsic::Intrinsic;
 use crate::light::{
-    fit_light, fit_light_colors, match_light_scale, valid_pixels, Light, LightColors, LightFit,
+    fit_light_colors, match_light_scale, valid_pixels, Light, LightColors, LightFit,
 };
 use crate::raster::Raster;
 use crate::resample::{fit_within, resize_normals, resize_plane, resize_rgb};
@@ -76,7 +76,10 @@ pub fn analyse_scene<E: From<Error>>(
     progress(AnalysisStep::Light)?;
     let valid = valid_pixels(&image, exclude);
     let mut warnings = Vec::new();
-    let (fit, light) = match fit_light(&intrinsic.shading, &normals, &valid) {
+    let (fit, light) = match stages
+        .light
+        .estimate(&image, &intrinsic.shading, &normals, &valid)
+    {
         Ok(fit) => (Some(fit), fit.light),
         Err(e) => {
             warnings.push(format!("{e}; using the default light"));

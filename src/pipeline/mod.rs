@@ -15,7 +15,7 @@ use crate::depth::{DepthEstimator, NormalsIntegratedDepth};
 use crate::error::Result;
 use crate::harmonize::{AlbedoHarmonizer, StatisticsHarmonizer};
 use crate::intrinsic::{IntrinsicEstimator, RetinexDecomposer};
-use crate::light::{Light, LightOrigin, LightOverride};
+use crate::light::{FittedLight, Light, LightEstimator, LightOrigin, LightOverride};
 use crate::normals::{ClassicalNormals, NormalsEstimator};
 use crate::raster::Raster;
 use crate::reshade::{NoReshade, Reshader};
@@ -44,6 +44,7 @@ pub struct Stages {
     pub normals: Arc<dyn NormalsEstimator>,
     pub depth: Arc<dyn DepthEstimator>,
     pub albedo: Arc<dyn AlbedoHarmonizer>,
+    pub light: Arc<dyn LightEstimator>,
     pub reshader: Arc<dyn Reshader>,
 }
 
@@ -55,6 +56,7 @@ impl Default for Stages {
             normals: Arc::new(ClassicalNormals::default()),
             depth: Arc::new(NormalsIntegratedDepth),
             albedo: Arc::new(StatisticsHarmonizer),
+            light: Arc::new(FittedLight),
             reshader: Arc::new(NoReshade),
         }
     }
@@ -67,6 +69,7 @@ impl std::fmt::Debug for Stages {
             .field("normals", &self.normals.name())
             .field("depth", &self.depth.name())
             .field("albedo", &self.albedo.name())
+            .field("light", &self.light.name())
             .field("reshader", &self.reshader.name())
             .finish()
     }

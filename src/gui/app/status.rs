@@ -163,6 +163,13 @@ impl EditorApp {
                 "learned",
             ));
             ui.separator();
+            ui.label(stage_label(
+                "light",
+                stages.light.name(),
+                crate::infer::builtin::LIGHT_NAME,
+                "learned direction",
+            ));
+            ui.separator();
             let resh = self.config.stages.reshader.name().to_owned();
             let t = match (self.edit.reshading, self.stats.last_reshade) {
                 (false, _) => "re-shading off".to_owned(),

@@ -6,6 +6,7 @@
 pub mod albedo;
 pub mod depth;
 pub mod intrinsic;
+pub mod light;
 pub mod normals;
 pub mod reshade;
 
