@@ -604,7 +604,9 @@ fn build_stages_uses_models_and_falls_back_on_bad_ones() {
             || (s.slot == Slot::Normals && relight::infer::builtin::NORMALS_ONNX.is_some())
             || (s.slot == Slot::Intrinsic && relight::infer::builtin::INTRINSIC_ONNX.is_some())
             || (s.slot == Slot::Depth && relight::infer::builtin::DEPTH_ONNX.is_some())
-            || (s.slot == Slot::Light && relight::infer::builtin::LIGHT_ONNX.is_some());
+            || (s.slot == Slot::Light
+                && relight::infer::builtin::LIGHT_ONNX.is_some()
+                && relight::infer::builtin::LIGHT_BY_DEFAULT);
         assert_eq!(s.model_source.is_some(), shipped, "{:?}", s.slot);
     }
 }

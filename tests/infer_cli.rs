@@ -661,7 +661,7 @@ fn the_shipped_normals_network_is_the_default_and_classical_is_selectable() {
 }
 
 #[test]
-fn the_shipped_light_network_is_the_default_and_classical_is_selectable() {
+fn the_shipped_light_network_is_selectable_and_classical_stays_the_default() {
     let dir = tempfile::tempdir().unwrap();
     let [bg, _, _] = scene(dir.path());
     let name = relight::infer::builtin::LIGHT_NAME;
@@ -674,7 +674,7 @@ fn the_shipped_light_network_is_the_default_and_classical_is_selectable() {
         let light: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
         (light, stderr(&o))
     };
-    let (learned, err) = run(&[]);
+    let (learned, err) = run(&["--model", "light=builtin"]);
     assert!(
         err.contains(&format!("light: onnx {name}")) && !err.contains("warning"),
         "{err}"
@@ -682,11 +682,17 @@ fn the_shipped_light_network_is_the_default_and_classical_is_selectable() {
     let (classical, err) = run(&["--model", "light=classical"]);
     assert!(err.contains("light: classical least-squares fit"), "{err}");
     assert!(!err.contains(name), "{err}");
+    let (default, _) = run(&[]);
+    assert_eq!(
+        default == learned,
+        relight::infer::builtin::LIGHT_BY_DEFAULT,
+        "the default is the network exactly when LIGHT_BY_DEFAULT"
+    );
     assert_ne!(
         learned["direction"], classical["direction"],
         "the learned light changed nothing"
     );
-    let out = relight(&["--backend", "tract", "models"]);
+    let out = relight(&["--backend", "tract", "--model", "light=builtin", "models"]);
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(
         stdout(&out).contains(&format!("light: model {name}")),

@@ -72,11 +72,21 @@ pub const DEPTH_SIZE: usize = 256;
 /// The embedded `assets/models/light.onnx`: the direction toward a
 /// background's light (sRGB + a zero plane in, a camera-space direction
 /// out), trained in `training/` (`light_train.py` on `render/lights.py`
-/// scenes with props; model card `assets/models/LIGHT_MODEL_CARD.md`). It
-/// is the default of the `light` slot; `--model light=classical` selects
-/// the classical least-squares fit of the direction to the shading and
-/// normals, which also stays the fallback when the network cannot run.
+/// scenes with props; model card `assets/models/LIGHT_MODEL_CARD.md`).
+/// Not the default ([`LIGHT_BY_DEFAULT`]): `--model light=builtin` runs it;
+/// the classical least-squares fit stays the default and the fallback.
 pub const LIGHT_ONNX: Option<&[u8]> = Some(include_bytes!("../../assets/models/light.onnx"));
+
+/// Whether the embedded light network is the `light` slot's default. Not
+/// yet: on held-out renders with props it halves the direction error (test
+/// 46.3° -> 23.3°) and gives `cone_org.jpeg` its sun from the right, but on
+/// prop-less backgrounds it is worse than the classical prior (51.4° vs
+/// 41.6°), and on wall lit with a gradient it reads the light from the
+/// wrong side: `lamp.jpeg` and the editor's own demo room (lit from the
+/// left, estimated from the right), where a frontal light is the lesser
+/// error. `--model light=builtin` (or `[models.light] path = "builtin"`)
+/// turns it on.
+pub const LIGHT_BY_DEFAULT: bool = false;
 
 /// How the embedded light model is named in messages and `relight models`.
 pub const LIGHT_NAME: &str = "built-in assets/models/light.onnx";

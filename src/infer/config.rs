@@ -358,6 +358,9 @@ impl Config {
         if slot == Slot::Reshade && path.is_none() && !super::builtin::RESHADE_BY_DEFAULT {
             return ModelChoice::Passthrough;
         }
+        if slot == Slot::Light && path.is_none() && !super::builtin::LIGHT_BY_DEFAULT {
+            return ModelChoice::Passthrough;
+        }
         choice_of(path)
     }
 

@@ -300,9 +300,10 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
             warnings.clone(),
         ));
     }
-    // Light: the configured file, else (absent or failed to load, and not
-    // `classical`) the embedded network at its own working size, else the
-    // classical fit, which is also the fallback when the network fails.
+    // Light: the configured file, else (absent or failed to load, and
+    // `builtin` asked for, or no path while LIGHT_BY_DEFAULT) the embedded
+    // network at its own working size, else the classical fit, which is also
+    // the fallback when the network fails.
     let mut light = load(Slot::Light, &mut slots[Slot::Light.index()]);
     if light.is_none() && cfg.choice(Slot::Light) != ModelChoice::Passthrough {
         if let Some(bytes) = builtin::LIGHT_ONNX {
