@@ -86,24 +86,12 @@ def describe(scene_id, n_lights):
 
 
 def add_props(mi, sc, desc, tmpdir):
-    """The props as Mitsuba shapes (render.py's object code, per prop)."""
+    """The props as Mitsuba shapes (render.py's `add_parts`, per prop)."""
     T = mi.ScalarTransform4f
     for j, p in enumerate(desc["props"]):
-        M = np.array(p["M"])
-        for i, part in enumerate(p["parts"]):
-            img, _ = p["textures"][i]
-            b = {"type": "diffuse", "reflectance": {"type": "bitmap", "bitmap": mi.Bitmap(img), "raw": True,
-                                                    "to_uv": T().scale([2, 2, 1])}}
-            if part["kind"] == "mesh":
-                path = os.path.join(tmpdir, f"prop{j}_{i}.ply")
-                if not os.path.exists(path):
-                    G.write_ply(path, part, M)
-                b = {"type": "twosided", "bsdf": b} if part.get("two_sided") else b
-                sc[f"prop{j}_{i}"] = {"type": "ply", "filename": path, "bsdf": b, "face_normals": False}
-            else:
-                if part["kind"] == "cylinder":
-                    b = {"type": "twosided", "bsdf": b}
-                sc[f"prop{j}_{i}"] = {"type": part["kind"], "to_world": T(M @ part["to_world"]), "bsdf": b}
+        bsdfs = [{"type": "diffuse", "reflectance": {"type": "bitmap", "bitmap": mi.Bitmap(img), "raw": True,
+                                                      "to_uv": T().scale([2, 2, 1])}} for img, _ in p["textures"]]
+        R.add_parts(mi, sc, p["parts"], np.array(p["M"]), bsdfs, tmpdir, f"prop{j}_", f"prop{j}_")
     return sc
 
 

@@ -241,19 +241,26 @@ def build(mi, desc, tmpdir, light, with_object, matte=None, spp=64, size=(256, 1
                           "bsdf": bsdf(desc["textures"]["side"], desc["tile"]["wall"] * 3)}
     if with_object:
         M = G.rot_y(desc["obj_rot"]) @ G.scale(desc["obj_scale"], desc["obj_scale"], desc["obj_scale"])
-        for i, p in enumerate(desc["parts"]):
-            b = bsdf(desc["textures"]["obj"][i], desc["tile"]["obj"])
-            if p["kind"] == "mesh":
-                path = os.path.join(tmpdir, f"part{i}.ply")
-                if not os.path.exists(path):
-                    G.write_ply(path, p, M)
-                b = {"type": "twosided", "bsdf": b} if p.get("two_sided") else b
-                sc[f"obj{i}"] = {"type": "ply", "filename": path, "bsdf": b, "face_normals": False}
-            else:
-                if p["kind"] == "cylinder":  # open tube: its inside is visible
-                    b = {"type": "twosided", "bsdf": b}
-                sc[f"obj{i}"] = {"type": p["kind"], "to_world": mi.ScalarTransform4f(M @ p["to_world"]), "bsdf": b}
+        bsdfs = [bsdf(desc["textures"]["obj"][i], desc["tile"]["obj"]) for i in range(len(desc["parts"]))]
+        add_parts(mi, sc, desc["parts"], M, bsdfs, tmpdir, "obj", "part")
     return sc
+
+
+def add_parts(mi, sc, parts, M, bsdfs, tmpdir, key, ply):
+    """An object's parts (object space, placed by `M`) as shapes `{key}{i}`
+    of scene dict `sc`; meshes are written once to `{ply}{i}.ply` in `tmpdir`."""
+    for i, p in enumerate(parts):
+        b = bsdfs[i]
+        if p["kind"] == "mesh":
+            path = os.path.join(tmpdir, f"{ply}{i}.ply")
+            if not os.path.exists(path):
+                G.write_ply(path, p, M)
+            b = {"type": "twosided", "bsdf": b} if p.get("two_sided") else b
+            sc[f"{key}{i}"] = {"type": "ply", "filename": path, "bsdf": b, "face_normals": False}
+        else:
+            if p["kind"] == "cylinder":  # open tube: its inside is visible
+                b = {"type": "twosided", "bsdf": b}
+            sc[f"{key}{i}"] = {"type": p["kind"], "to_world": mi.ScalarTransform4f(M @ p["to_world"]), "bsdf": b}
 
 
 def render(mi, d):

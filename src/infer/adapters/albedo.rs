@@ -16,7 +16,7 @@
 use super::Runner;
 use crate::buffer::{Plane, Rgb};
 use crate::color::luminance;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::harmonize::AlbedoEdit;
 use crate::harmonize::AlbedoHarmonizer;
 use crate::resample::{resize_plane, resize_rgb};
@@ -74,13 +74,6 @@ impl OnnxHarmonizer {
         let name = format!("onnx {}", runner.model.source().display());
         Self { runner, name }
     }
-
-    fn error(&self, reason: String) -> Error {
-        Error::Model {
-            path: self.runner.model.source().to_owned(),
-            reason,
-        }
-    }
 }
 
 impl AlbedoHarmonizer for OnnxHarmonizer {
@@ -104,13 +97,15 @@ impl AlbedoHarmonizer for OnnxHarmonizer {
         };
         let (_, out) = self.runner.model.run(&t.data, &[1, 4, t.height, t.width])?;
         if out.len() != PARAMS {
-            return Err(self.error(format!(
+            return Err(self.runner.error(format!(
                 "returned {} values; the albedo contract expects 6 (exposure, wb r, wb g, wb b, saturation, curve)",
                 out.len()
             )));
         }
         if !out.iter().all(|v| v.is_finite()) {
-            return Err(self.error("produced NaN or infinite edit parameters".into()));
+            return Err(self
+                .runner
+                .error("produced NaN or infinite edit parameters".into()));
         }
         let mut p = [0.0f32; PARAMS];
         p.copy_from_slice(&out);

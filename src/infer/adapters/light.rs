@@ -46,13 +46,6 @@ impl OnnxLight {
         Self { runner, name }
     }
 
-    fn error(&self, reason: String) -> Error {
-        Error::Model {
-            path: self.runner.model.source().to_owned(),
-            reason,
-        }
-    }
-
     /// The size the network sees `width x height` at: the model's fixed
     /// size, else the working long side with both sides rounded to the
     /// multiple (a slight change of aspect, which the shipped model learned
@@ -86,14 +79,14 @@ impl OnnxLight {
             .model
             .run(&t.data, &[1, t.channels, t.height, t.width])?;
         let [x, y, z] = out[..] else {
-            return Err(self.error(format!(
+            return Err(self.runner.error(format!(
                 "returned {} values; the light contract expects 3 (x, y, z toward the light)",
                 out.len()
             )));
         };
         let d = Vec3::new(x, y, z);
         if !d.is_finite() || d.length() < 1e-6 {
-            return Err(self.error(format!(
+            return Err(self.runner.error(format!(
                 "returned the direction {d}, which is zero or not finite"
             )));
         }
