@@ -88,6 +88,19 @@ pub const LIGHT_ONNX: Option<&[u8]> = Some(include_bytes!("../../assets/models/l
 /// turns it on.
 pub const LIGHT_BY_DEFAULT: bool = false;
 
+/// Whether `slot` with no model configured runs its shipped network (when
+/// one ships) rather than the classical stage: [`RESHADE_BY_DEFAULT`],
+/// [`LIGHT_BY_DEFAULT`], yes for the others.
+#[must_use]
+pub fn on_by_default(slot: super::slots::Slot) -> bool {
+    use super::slots::Slot;
+    match slot {
+        Slot::Reshade => RESHADE_BY_DEFAULT,
+        Slot::Light => LIGHT_BY_DEFAULT,
+        Slot::Intrinsic | Slot::Normals | Slot::Depth | Slot::Albedo => true,
+    }
+}
+
 /// How the embedded light model is named in messages and `relight models`.
 pub const LIGHT_NAME: &str = "built-in assets/models/light.onnx";
 

@@ -355,10 +355,7 @@ impl Config {
     pub fn choice(&self, slot: Slot) -> ModelChoice {
         let settings = self.slot(slot);
         let path = settings.path.as_deref();
-        if slot == Slot::Reshade && path.is_none() && !super::builtin::RESHADE_BY_DEFAULT {
-            return ModelChoice::Passthrough;
-        }
-        if slot == Slot::Light && path.is_none() && !super::builtin::LIGHT_BY_DEFAULT {
+        if path.is_none() && !super::builtin::on_by_default(slot) {
             return ModelChoice::Passthrough;
         }
         choice_of(path)
