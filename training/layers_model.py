@@ -151,3 +151,34 @@ class LightNet(nn.Module):
         h = h + self.glob(h.mean(dim=(2, 3), keepdim=True))
         pooled = torch.cat([h.mean(dim=(2, 3)), h.amax(dim=(2, 3))], 1)
         return F.normalize(self.head(pooled), dim=1)
+
+
+class ShippedLight(nn.Module):
+    """A LightNet as shipped: averaged with its mirror, never from below.
+
+    Mirror: the net also sees the image mirrored left-right, that answer's x
+    negated; both are summed and normalised. Where the image shows the
+    light's side (shadows, lit faces) the two agree; where it does not they
+    cancel toward x = 0, the frontal guess, rather than a coin toss.
+    Floor: y (camera up) is raised to at least `min_y` and the vector
+    renormalised. Held-out renders almost never get a y < 0 answer, but
+    photos did (boxes, dim: lights from below the camera's horizon, which
+    darkens objects' tops); lights there are rarer than those errors.
+    Same contract as LightNet; the mirror doubles the work (6 ms more at
+    192x128).
+    """
+
+    def __init__(self, net, mirror=True, min_y=None):
+        super().__init__()
+        self.net, self.mirror, self.min_y = net, mirror, min_y
+        self.register_buffer("flip_x", torch.tensor([[-1.0, 1.0, 1.0]]))
+
+    def forward(self, x):
+        d = self.net(x)
+        if self.mirror:
+            d = d + self.net(torch.flip(x, dims=[3])) * self.flip_x
+        d = F.normalize(d, dim=1)
+        if self.min_y is not None:
+            d = torch.cat([d[:, :1], d[:, 1:2].clamp(min=self.min_y), d[:, 2:]], 1)
+            d = F.normalize(d, dim=1)
+        return d

@@ -9,6 +9,9 @@ Two sets, each split into "select" (the only one any choice looked at) and
           odd), each light's image through a seeded camera pipeline
           (layers_train.camera, so exposure, white balance, tone, noise and
           JPEG differ per image), written once as PNG
+  near    the same from training/data/lights_held_near (ids 291000-291039:
+          half the lights are lamps in the room, render/lights.py `near`;
+          the truth is the direction from the scene's centre to the lamp)
   plain   the re-shader's held-out backgrounds (training/data/render bg.png,
           floor and walls only, no props; select id % 20 == 9, test 19),
           light A
@@ -47,14 +50,14 @@ def angle(a, b):
     return float(np.degrees(np.arccos(np.clip(c, -1, 1))))
 
 
-def props_images(split):
-    """(png path, true direction, name) of the props set, PNGs made on first use."""
+def props_images(split, folder="lights_held"):
+    """(png path, true direction, name) of a lights.py held-out set, PNGs made on first use."""
     from layers_train import camera
 
-    out_dir = os.path.join(DATA, "lights_held_png")
+    out_dir = os.path.join(DATA, folder + "_png")
     os.makedirs(out_dir, exist_ok=True)
     items = []
-    for f in sorted(glob.glob(os.path.join(DATA, "lights_held", "l*.json"))):
+    for f in sorted(glob.glob(os.path.join(DATA, folder, "l*.json"))):
         sid = json.load(open(f))["id"]
         if (sid % 2 == 0) != (split == "select"):
             continue
@@ -106,7 +109,8 @@ def main():
     variants = a.variant or ["classical=--model light=classical", "learned="]
     variants = [(v.split("=", 1)[0], v.split("=", 1)[1].split()) for v in variants]
     binary = relight_bin()
-    sets = {"props": props_images(a.split), "plain": plain_images(a.split)}
+    sets = {"props": props_images(a.split), "near": props_images(a.split, "lights_held_near"),
+            "plain": plain_images(a.split)}
     res = {"split": a.split, "binary": binary, "sets": {}}
     for set_name, items in sets.items():
         res["sets"][set_name] = {}

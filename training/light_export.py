@@ -5,7 +5,8 @@ Opset 17, input [1,4,H,W] with H/W declared "32*h"/"32*w" (any multiple of
 32), output [1,3]. Verifies the file with ONNX Runtime against PyTorch on
 three sizes and times the app's 192x128 forward on 2 threads.
 
-Usage: light_export.py [--ckpt training/checkpoints_light/last.pt] [--out assets/models/light.onnx] [--json F]
+Usage: light_export.py [--ckpt training/checkpoints_light/last.pt] [--out assets/models/light.onnx] [--mirror]
+                       [--min-y Y] [--json F]
        light_export.py --random --out /tmp/l.onnx    (untrained net, for wiring tests)
 """
 
@@ -23,7 +24,7 @@ import torch
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from export import forward_ms, ort_session  # noqa: E402
-from layers_model import LightNet  # noqa: E402
+from layers_model import LightNet, ShippedLight  # noqa: E402
 from model import param_count  # noqa: E402
 
 DOC = ("relight light net (training/layers_model.py LightNet): input [1,4,H,W] = a background's sRGB r, g, b in "
@@ -73,6 +74,8 @@ def main():
     ap.add_argument("--out", default=os.path.join(os.path.dirname(HERE), "assets", "models", "light.onnx"))
     ap.add_argument("--random", action="store_true")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--mirror", action="store_true", help="average with the mirrored image (ShippedLight)")
+    ap.add_argument("--min-y", type=float, default=None, help="raise the direction's y to at least this (ShippedLight)")
     a = ap.parse_args()
     torch.set_num_threads(2)
     net = LightNet()
@@ -83,6 +86,8 @@ def main():
         st = torch.load(a.ckpt, map_location="cpu", weights_only=False)
         net.load_state_dict(st["model"])
         print(f"checkpoint step {st['step']}, {st.get('scenes')} scenes", file=sys.stderr)
+    if a.mirror or a.min_y is not None:
+        net = ShippedLight(net, a.mirror, a.min_y)
     net.eval()
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     export(net, a.out)

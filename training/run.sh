@@ -123,16 +123,30 @@ eval_albedo() {
   nice -n 19 "$PY" training/photo_compare.py --a "--albedo-parts exposure,curve" --b "" \
     --out training/data/photos_albedo
 }
-# The learned light direction (assets/models/light.onnx, LIGHT_MODEL_CARD.md): LIGHT_SCENES
-# layouts with props from id 200000 (3 lights each), 60 held-out from 290000, then the
-# direction error on those and on the re-shader's held-out backgrounds (light_eval.py).
-LIGHT_SCENES=${LIGHT_SCENES:-1000}
-render_lights() { nice -n 19 "$PY" training/render/lights.py --start 200000 --count "$LIGHT_SCENES"; }
+# The learned light direction (assets/models/light.onnx, LIGHT_MODEL_CARD.md): 1,700
+# layouts with props from id 200000 (3 lights each; from 201000 half the lights are
+# lamps in the room), 60 held-out from 290000 (distant lights) and 40 from 291000 (with
+# lamps), then the direction error on those and on the re-shader's held-out backgrounds
+# (light_eval.py). Two training phases, as the shipped net was made: 40 minutes on the
+# first 1,000 scenes (distant lights; from the shipped normals net), then 35 minutes on
+# all 1,700 at half the learning rate, resumed from phase one's checkpoint and optimiser
+# (copied, so each phase resumes on its own). The export raises y to >= 0.1.
+render_lights() { nice -n 19 "$PY" training/render/lights.py --start 200000 --count 1700; }
 render_lights_held_out() {
   nice -n 19 "$PY" training/render/lights.py --out training/data/lights_held --start 290000 --count 60
+  nice -n 19 "$PY" training/render/lights.py --out training/data/lights_held_near --start 291000 --count 40
 }
-train_light() { nice -n 19 "$PY" training/light_train.py --minutes "$MINUTES"; }
-export_light() { nice -n 19 "$PY" training/light_export.py --json training/light_export_results.json; }
+train_light() {
+  nice -n 19 "$PY" training/light_train.py --minutes 40 --limit 1000
+  mkdir -p training/checkpoints_light_lamps
+  [ -f training/checkpoints_light_lamps/last.pt ] \
+    || cp training/checkpoints_light/last.pt training/checkpoints_light_lamps/last.pt
+  nice -n 19 "$PY" training/light_train.py --ckpt training/checkpoints_light_lamps --minutes 35 --lr 5e-4
+}
+export_light() {
+  nice -n 19 "$PY" training/light_export.py --ckpt training/checkpoints_light_lamps/last.pt --min-y 0.1 \
+    --json training/light_export_results.json
+}
 eval_light() {
   for split in select test; do
     nice -n 19 "$PY" training/light_eval.py --split $split --json training/light_eval_$split.json

@@ -12,7 +12,8 @@ floor around the centre, some scenes none (the re-shader's held-out
 backgrounds have none: the net must also say something sensible there).
 Per scene, LIGHTS lights over the same geometry (render.py's sampler:
 sun or small distant sphere, from the front or behind, grazing to overhead,
-ambient environment, layers.py's strong tints in half of them):
+ambient environment, layers.py's strong tints in half of them; from ids
+201000 / 291000 on, half of them moved into the room as lamps, `near`):
 
   l{id}.npz   img: [LIGHTS, H, W, 3] linear HDR RGB (float16; the training
               camera pipeline picks exposure, white balance, tone, noise)
@@ -49,17 +50,51 @@ import render as R  # noqa: E402
 LIGHTS_SEED = 20261222
 
 
+NEAR_SHARE = 0.5
+
+
+def has_near(scene_id):
+    """Scenes with near lights: ids from 201000 (training) and 291000 (held
+    out). The first 1,000 training and 60 held-out scenes (200000+, 290000+)
+    were rendered before near lights and keep their far lights only."""
+    return 201000 <= scene_id < 290000 or scene_id >= 291000
+
+
+def near(rng, light, desc):
+    """`light` moved into the room as a lamp: a small sphere 1-3.5 units from
+    the scene's centre, 0.9-3 units high, in front of the back wall and inside
+    the side wall, so walls and floor fall off away from it (a desk lamp, a
+    pendant, a lamp by a wall). Its irradiance at the centre stays `light`'s;
+    the direction the net learns is from the centre (where objects go) to it."""
+    _, tgt, _ = R.cam_frame(desc)
+    wall_z = desc["wall_z"] + 0.15 if desc["has_back"] else -2.5
+    half_x = desc["side_x"] - 0.15 if desc["side"] else 2.5
+    for _ in range(100):
+        p = np.array([rng.uniform(-half_x, half_x), rng.uniform(0.9, 3.0), rng.uniform(wall_z, 2.5)])
+        dist = float(np.linalg.norm(p - tgt))
+        if 1.0 <= dist <= 3.5:
+            break
+    radius = rng.uniform(0.04, 0.25)
+    return {**light, "dir_world": ((p - tgt) / dist).tolist(), "dist": dist, "soft": True,
+            "soft_angle_deg": float(np.degrees(2 * np.arctan(radius / dist)))}
+
+
 def describe(scene_id, n_lights):
     """render.py's layout plus props; `n_lights` lights over it."""
     desc = R.describe(scene_id)
     rng = np.random.default_rng([LIGHTS_SEED, scene_id])
     back = rng.random() < 0.25
     lights = [L.strong_tint(rng, R.light_sample(rng, back and rng.random() < 0.7)) for _ in range(n_lights)]
+    if has_near(scene_id):
+        near_rng = np.random.default_rng([LIGHTS_SEED, scene_id, 7])  # its own stream: older ids unchanged
+        lights = [near(near_rng, l, desc) if near_rng.random() < NEAR_SHARE else l for l in lights]
+    far = [l for l in lights if "dist" not in l]
     # Walls were chosen for render.py's two lights; keep the side wall only
-    # where no light of ours is on its side (it would shadow the whole scene).
-    if any(desc["side"] * l["dir_world"][0] > 0 for l in lights):
+    # where no far light of ours is on its side (it would shadow the whole
+    # scene). Near lights sit inside the room, in front of its walls.
+    if any(desc["side"] * l["dir_world"][0] > 0 for l in far):
         desc["side"] = 0
-    if desc["has_back"] and any(np.array(l["dir_world"])[2] < 0.15 for l in lights):
+    if desc["has_back"] and any(np.array(l["dir_world"])[2] < 0.15 for l in far):
         desc["has_back"] = False  # the wall would shadow the whole scene from a light behind it
     props = []
     n_props = 0 if rng.random() < 0.2 else int(rng.integers(1, 5))
@@ -115,6 +150,7 @@ def render_scene(mi, scene_id, out, spp, size, n_lights):
             sc = R.build(mi, desc, tmp, light, False, spp=spp, size=size, aov=False, seed=scene_id * 8 + k)
             img = R.render(mi, add_props(mi, sc, desc, tmp))[..., :3]
             m = R.light_meta(light, Rm, 1.0)
+            m["near_dist"] = light.get("dist")  # None for a far light
             imgs.append(img.astype(np.float16))
             dirs.append(m["direction_cam"])
             shares.append(m["ambient"] / max(m["strength"] + m["ambient"], 1e-9))

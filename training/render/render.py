@@ -216,7 +216,7 @@ def build(mi, desc, tmpdir, light, with_object, matte=None, spp=64, size=(256, 1
         d = np.array(light["dir_world"])
         tint = np.array(light["tint"])
         if light["soft"]:
-            dist = 30.0
+            dist = light.get("dist", 30.0)  # lights.py's near lights set it; a far sphere otherwise
             rad = dist * np.tan(np.radians(light["soft_angle_deg"]) / 2)
             L = light["irradiance"] / (np.pi * (rad / dist) ** 2)
             sc["sun"] = {"type": "sphere", "center": (d * dist + tgt).tolist(), "radius": rad,
