@@ -117,8 +117,10 @@ pub fn room(width: usize, height: usize) -> (Rgb, Vec3, f32) {
             let tone = 0.75 + 0.35 * hash(plank as i64, seg as i64, 3);
             let grain = 0.9 + 0.1 * ((fxw * 60.0 + 3.0 * noise(fxw * 8.0, along * 2.0, 9)).sin());
             let gap = {
-                let f = (fxw / 0.22).fract();
-                if f < 0.02 || (along.fract() < 0.01) {
+                // rem_euclid, not fract: left of the centre fxw < 0, and a
+                // negative fract put a gap over the whole left half.
+                let f = (fxw / 0.22).rem_euclid(1.0);
+                if f < 0.02 || (along.rem_euclid(1.0) < 0.01) {
                     0.45
                 } else {
                     1.0
@@ -270,6 +272,27 @@ mod tests {
             }
         }
         out
+    }
+
+    #[test]
+    fn the_rooms_floor_is_brighter_on_its_lights_side() {
+        // Lit from the upper left with a falloff to the right: the floor's
+        // left half must not read darker (a light estimate would, rightly,
+        // put the light on the right; a plank-gap bug once did that).
+        let (room, light, _) = room(600, 400);
+        assert!(light.x < 0.0);
+        let lum = |x0: usize, x1: usize| {
+            let mut acc = 0.0f32;
+            for y in 260..400 {
+                for x in x0..x1 {
+                    let p = room.get(x, y);
+                    acc += 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+                }
+            }
+            acc / ((x1 - x0) * 140) as f32
+        };
+        let (left, right) = (lum(0, 300), lum(300, 600));
+        assert!(left > 1.05 * right, "floor left {left} vs right {right}");
     }
 
     #[test]
