@@ -170,15 +170,21 @@ impl EditorApp {
                 "learned direction",
             ));
             ui.separator();
+            // The shipped network's name is long: the bar says "learned"
+            // (as for the other stages) and the hover text names it.
             let resh = self.config.stages.reshader.name().to_owned();
+            let short = stage_label(
+                "re-shader",
+                &resh,
+                crate::infer::builtin::RESHADE_NAME,
+                "learned",
+            );
             let t = match (self.edit.reshading, self.stats.last_reshade) {
                 (false, _) => "re-shading off".to_owned(),
-                (true, Some(d)) => {
-                    format!("re-shader: {resh} · last {:.1} ms", d.as_secs_f64() * 1e3)
-                }
-                (true, None) => format!("re-shader: {resh}"),
+                (true, Some(d)) => format!("{short} · last {:.1} ms", d.as_secs_f64() * 1e3),
+                (true, None) => short,
             };
-            ui.label(t);
+            ui.label(t).on_hover_text(format!("re-shader: {resh}"));
             ui.separator();
             let mut cancel = false;
             let jobs: Vec<(String, f32, String)> = self
