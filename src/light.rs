@@ -380,7 +380,8 @@ pub fn fit_light(shading: &Plane, normals: &Normals, weight: &Plane) -> Result<L
     })
 }
 
-/// `fit` with its direction replaced by `direction` (normalised here), its
+/// `fit` with its direction replaced by `direction` (normalised, and moved
+/// into the outward hemisphere `z >= 0` as DESIGN §1 asks), its
 /// strength and ambient kept, and its residual recomputed for the new light
 /// under the rendered model `S ~ s max(n . d, 0) + c`: how a learned
 /// direction enters ([`LightEstimator`]). The level stays the least-squares
@@ -403,6 +404,11 @@ pub fn with_direction(
             "light fit: the light direction is zero or not finite".into(),
         ));
     }
+    // In the outward hemisphere, `l_z >= 0`, as the fit's (DESIGN §1): a
+    // network's light from behind keeps its side and height, at z = 0.
+    let d = Vec3::new(d.x, d.y, d.z.max(0.0))
+        .try_normalize()
+        .unwrap_or(Vec3::Z);
     let (m, b, ss, count, wsum) = normal_equations(shading, normals, weight, |n| {
         [f64::from(n.dot(d).max(0.0)), 1.0]
     })?;
@@ -464,6 +470,17 @@ impl LightEstimator for FittedLight {
 /// a fit on a few pixels must not invent a neon light.
 pub const MAX_COLOR_GAIN: f32 = 3.0;
 
+/// How much the light term must vary over the pixels before the two
+/// colours split: the squared coefficient of variation of `max(n . l, 0)`
+/// (cv²) at which the fitted pair keeps half its difference from the mean
+/// colour; it keeps `cv⁴ / (cv⁴ + COLOR_SPLIT_CV2²)`.
+/// The split is seen only through that variation. Where it is small (a wall
+/// and a floor lit about equally) the fit reads two differently coloured
+/// surfaces as two light colours, e.g. the demo room under the learned
+/// light: ambient [3.3, 0.37, 0.37], a pink ball (cv² 0.003: keeps 1%).
+/// A 35° cone of normals (cv² 0.29) keeps 99% of its split.
+const COLOR_SPLIT_CV2: f64 = 0.03;
+
 /// Estimates the colours of `light`'s two terms from a background's RGB
 /// shading (`shading` its luminance, `tint` its colour per pixel, RGB
 /// shading = `shading * tint`) over pixels with `weight > 0`, `light`
@@ -471,7 +488,8 @@ pub const MAX_COLOR_GAIN: f32 = 3.0;
 /// `S_k ~ a_k max(n . l, 0) + b_k c`, with a weak ridge (0.5% of the data's
 /// weight) toward the shading's mean colour, so a term the pixels barely
 /// see (no ambient, or a light that reaches few pixels) takes the mean
-/// colour. Each colour is then scaled to unit luminance and its channels
+/// colour. Then both move toward the mean colour as far as `n . l` varies
+/// too little to tell them apart ([`COLOR_SPLIT_CV2`]). Each colour is then scaled to unit luminance and its channels
 /// bounded to `1/MAX_COLOR_GAIN ..= MAX_COLOR_GAIN` (then renormalised). White when the sizes
 /// differ or too few pixels qualify.
 #[must_use]
@@ -494,6 +512,7 @@ pub fn fit_light_colors(
     let (mut dd, mut dc, mut cc) = (0.0f64, 0.0f64, 0.0f64);
     let (mut ds, mut cs, mut sum_s) = ([0.0f64; 3], [0.0f64; 3], [0.0f64; 3]);
     let (mut sum_l, mut count) = (0.0f64, 0usize);
+    let (mut sum_w, mut sum_d) = (0.0f64, 0.0f64);
     for i in 0..shading.data.len() {
         let (w, l, t, n) = (
             weight.data[i],
@@ -506,6 +525,8 @@ pub fn fit_light_colors(
         }
         let (w, l) = (f64::from(w), f64::from(l));
         let d = f64::from(n.dot(light.direction).max(0.0));
+        sum_w += w;
+        sum_d += w * d;
         dd += w * d * d;
         dc += w * d * c;
         cc += w * c * c;
@@ -536,9 +557,20 @@ pub fn fit_light_colors(
         direct[k] = x as f32;
         ambient[k] = y as f32;
     }
+    let mean_d = sum_d / sum_w.max(1e-12);
+    let cv2 = (dd / sum_w.max(1e-12) - mean_d * mean_d).max(0.0) / (mean_d * mean_d).max(1e-12);
+    let keep = (cv2 * cv2 / (cv2 * cv2 + COLOR_SPLIT_CV2 * COLOR_SPLIT_CV2)) as f32;
+    let grey = unit_color(mean.map(|v| v as f32), mean);
+    let toward_mean = |c: [f32; 3]| {
+        let c = unit_color(c, mean);
+        unit_color(
+            std::array::from_fn(|k| grey[k] + keep * (c[k] - grey[k])),
+            mean,
+        )
+    };
     LightColors {
-        direct: unit_color(direct, mean),
-        ambient: unit_color(ambient, mean),
+        direct: toward_mean(direct),
+        ambient: toward_mean(ambient),
     }
 }
 
@@ -816,6 +848,13 @@ mod tests {
         };
         let kept = with_direction(dark, Vec3::X, &s, &n, &w).unwrap();
         assert!((kept.light.unit_direction() - Vec3::X).length() < 1e-5);
+        // A light from behind comes into the outward hemisphere (z >= 0)
+        // with its side and height; straight from behind it faces the camera.
+        let behind = with_direction(fit, Vec3::new(0.5, 0.78, -0.38), &s, &n, &w).unwrap();
+        let d = behind.light.unit_direction();
+        assert!(d.z == 0.0 && d.x > 0.5 && d.y > 0.8, "{d}");
+        let back = with_direction(fit, -Vec3::Z, &s, &n, &w).unwrap();
+        assert_eq!(back.light.unit_direction(), Vec3::Z);
         assert!(with_direction(fit, Vec3::ZERO, &s, &n, &w).is_err());
         assert!(with_direction(fit, Vec3::NAN, &s, &n, &w).is_err());
         let none = Plane::filled(64, 48, 0.0);
@@ -961,6 +1000,35 @@ mod tests {
             fit_light_colors(&lum, &small, &normals, &weight, &light),
             LightColors::default()
         );
+    }
+
+    #[test]
+    fn two_coloured_regions_lit_alike_do_not_split_into_neon_colours() {
+        // A blue-green wall and an orange floor that the light reaches
+        // about equally (n . l 0.93 and 0.83): which term is which colour
+        // is barely observable, so both stay near the mean colour.
+        let (w, h) = (40, 30);
+        let light = Light::new(Vec3::new(-0.08, 0.36, 0.93), 0.9, 0.6);
+        let floor = Vec3::new(0.0, 0.82, 0.57).normalize();
+        let mut normals = Normals::filled(w, h, Vec3::Z);
+        let mut tint_img = Rgb::filled(w, h, [0.8, 1.05, 1.1]);
+        for i in w * h / 2..w * h {
+            normals.data[i] = floor;
+            tint_img.data[i] = [1.5, 0.85, 0.5];
+        }
+        let lum = Plane {
+            width: w,
+            height: h,
+            data: normals
+                .data
+                .iter()
+                .map(|n| n.dot(light.direction).max(0.0) + light.ambient)
+                .collect(),
+        };
+        let c = fit_light_colors(&lum, &tint_img, &normals, &Plane::filled(w, h, 1.0), &light);
+        for col in [c.direct, c.ambient] {
+            assert!(col.iter().all(|&v| (0.5..=1.6).contains(&v)), "{c:?}");
+        }
     }
 
     #[test]

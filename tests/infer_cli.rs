@@ -661,7 +661,7 @@ fn the_shipped_normals_network_is_the_default_and_classical_is_selectable() {
 }
 
 #[test]
-fn the_shipped_light_network_is_selectable_and_classical_stays_the_default() {
+fn the_shipped_light_network_and_the_classical_fit_are_both_selectable() {
     let dir = tempfile::tempdir().unwrap();
     let [bg, _, _] = scene(dir.path());
     let name = relight::infer::builtin::LIGHT_NAME;

@@ -72,21 +72,23 @@ pub const DEPTH_SIZE: usize = 256;
 /// The embedded `assets/models/light.onnx`: the direction toward a
 /// background's light (sRGB + a zero plane in, a camera-space direction
 /// out), trained in `training/` (`light_train.py` on `render/lights.py`
-/// scenes with props; model card `assets/models/LIGHT_MODEL_CARD.md`).
-/// Not the default ([`LIGHT_BY_DEFAULT`]): `--model light=builtin` runs it;
-/// the classical least-squares fit stays the default and the fallback.
+/// rooms with props, distant lights and lamps; model card
+/// `assets/models/LIGHT_MODEL_CARD.md`). The `light` slot's default
+/// ([`LIGHT_BY_DEFAULT`]); `--model light=classical` selects the
+/// least-squares fit alone, which also stays the fallback.
 pub const LIGHT_ONNX: Option<&[u8]> = Some(include_bytes!("../../assets/models/light.onnx"));
 
-/// Whether the embedded light network is the `light` slot's default. Not
-/// yet: on held-out renders with props it halves the direction error (test
-/// 46.3° -> 23.3°) and gives `cone_org.jpeg` its sun from the right, but on
-/// prop-less backgrounds it is worse than the classical prior (51.4° vs
-/// 41.6°), and on wall lit with a gradient it reads the light from the
-/// wrong side: `lamp.jpeg` and the editor's own demo room (lit from the
-/// left, estimated from the right), where a frontal light is the lesser
-/// error. `--model light=builtin` (or `[models.light] path = "builtin"`)
-/// turns it on.
-pub const LIGHT_BY_DEFAULT: bool = false;
+/// Whether the embedded light network is the `light` slot's default. Yes
+/// since it learned lamps in the room (stop 26): on held-out renders the
+/// direction error is 24.6° with props and 18.5° with lamps (test;
+/// classical 46.3° and 51.6°), and on the shared photos it finds the sun's
+/// side on `cone_org.jpeg` and the window's on `classroom.jpeg`, where the
+/// classical prior's x is always 0. On backgrounds with nothing that casts
+/// a shadow it is about 3° worse than the prior (44.6° vs 41.6°). Its
+/// first failure, the demo room "lit from the right", was the demo's own
+/// floor (its left half drawn at 45% brightness). `--model light=classical`
+/// (or `[models.light] path = "classical"`) turns it off.
+pub const LIGHT_BY_DEFAULT: bool = true;
 
 /// Whether `slot` with no model configured runs its shipped network (when
 /// one ships) rather than the classical stage: [`RESHADE_BY_DEFAULT`],

@@ -301,7 +301,7 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
         ));
     }
     // Light: the configured file, else (absent or failed to load, and
-    // `builtin` asked for, or no path while LIGHT_BY_DEFAULT) the embedded
+    // `builtin` asked for, or no path: LIGHT_BY_DEFAULT) the embedded
     // network at its own working size, else the classical fit, which is also
     // the fallback when the network fails.
     let mut light = load(Slot::Light, &mut slots[Slot::Light.index()]);
