@@ -489,9 +489,10 @@ const COLOR_SPLIT_CV2: f64 = 0.03;
 /// weight) toward the shading's mean colour, so a term the pixels barely
 /// see (no ambient, or a light that reaches few pixels) takes the mean
 /// colour. Then both move toward the mean colour as far as `n . l` varies
-/// too little to tell them apart ([`COLOR_SPLIT_CV2`]). Each colour is then scaled to unit luminance and its channels
-/// bounded to `1/MAX_COLOR_GAIN ..= MAX_COLOR_GAIN` (then renormalised). White when the sizes
-/// differ or too few pixels qualify.
+/// too little to tell them apart ([`COLOR_SPLIT_CV2`]). Each colour is
+/// scaled to unit luminance and its channels bounded to
+/// `1/MAX_COLOR_GAIN ..= MAX_COLOR_GAIN` (then renormalised). White when
+/// the sizes differ or too few pixels qualify.
 #[must_use]
 pub fn fit_light_colors(
     shading: &Plane,
@@ -560,11 +561,11 @@ pub fn fit_light_colors(
     let mean_d = sum_d / sum_w.max(1e-12);
     let cv2 = (dd / sum_w.max(1e-12) - mean_d * mean_d).max(0.0) / (mean_d * mean_d).max(1e-12);
     let keep = (cv2 * cv2 / (cv2 * cv2 + COLOR_SPLIT_CV2 * COLOR_SPLIT_CV2)) as f32;
-    let grey = unit_color(mean.map(|v| v as f32), mean);
+    let mean_color = unit_color(mean.map(|v| v as f32), mean);
     let toward_mean = |c: [f32; 3]| {
         let c = unit_color(c, mean);
         unit_color(
-            std::array::from_fn(|k| grey[k] + keep * (c[k] - grey[k])),
+            std::array::from_fn(|k| mean_color[k] + keep * (c[k] - mean_color[k])),
             mean,
         )
     };
