@@ -26,7 +26,6 @@ Resumable (finished scenes skipped) and parallel-safe, like render.py.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shutil
@@ -112,28 +111,8 @@ def render_scene(mi, scene_id, out, spp, size):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default=os.path.join(HERE, "..", "data", "layers"))
-    ap.add_argument("--start", type=int, default=10000)
-    ap.add_argument("--count", type=int, default=100)
-    ap.add_argument("--stride", type=int, default=1)
-    ap.add_argument("--spp", type=int, default=16)
-    ap.add_argument("--size", default="256x192")
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--variant", default=None)
-    a = ap.parse_args()
-    import drjit as dr
-    import mitsuba as mi
-
-    mi.set_variant(a.variant or R.pick_variant())
-    dr.set_thread_count(max(2, a.threads))
-    size = tuple(int(x) for x in a.size.split("x"))
-    for sid in range(a.start, a.start + a.count * a.stride, a.stride):
-        try:
-            r = render_scene(mi, sid, a.out, a.spp, size)
-        except Exception as ex:  # keep going; the scene is retried next run
-            r = f"FAILED {ex!r}"
-        print(f"scene {sid}: {r}", flush=True)
+    a = R.scene_parser(__doc__, os.path.join(HERE, "..", "data", "layers"), 10000, 100, 16, "256x192").parse_args()
+    R.render_ids(a, lambda mi, sid, size: render_scene(mi, sid, a.out, a.spp, size))
 
 
 if __name__ == "__main__":

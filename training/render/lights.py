@@ -32,7 +32,6 @@ Resumable (finished scenes skipped) and parallel-safe, like render.py.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shutil
@@ -171,29 +170,10 @@ def render_scene(mi, scene_id, out, spp, size, n_lights):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default=os.path.join(HERE, "..", "data", "lights"))
-    ap.add_argument("--start", type=int, default=200000)
-    ap.add_argument("--count", type=int, default=600)
-    ap.add_argument("--stride", type=int, default=1)
+    ap = R.scene_parser(__doc__, os.path.join(HERE, "..", "data", "lights"), 200000, 600, 32, "192x144")
     ap.add_argument("--lights", type=int, default=3)
-    ap.add_argument("--spp", type=int, default=32)
-    ap.add_argument("--size", default="192x144")
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--variant", default=None)
     a = ap.parse_args()
-    import drjit as dr
-    import mitsuba as mi
-
-    mi.set_variant(a.variant or R.pick_variant())
-    dr.set_thread_count(max(2, a.threads))
-    size = tuple(int(x) for x in a.size.split("x"))
-    for sid in range(a.start, a.start + a.count * a.stride, a.stride):
-        try:
-            r = render_scene(mi, sid, a.out, a.spp, size, a.lights)
-        except Exception as ex:  # keep going; the scene is retried next run
-            r = f"FAILED {ex!r}"
-        print(f"scene {sid}: {r}", flush=True)
+    R.render_ids(a, lambda mi, sid, size: render_scene(mi, sid, a.out, a.spp, size, a.lights))
 
 
 if __name__ == "__main__":

@@ -429,29 +429,43 @@ def render_scene(mi, scene_id, out, spp, size):
         release(tmp, lock)
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default=os.path.join(HERE, "..", "data", "render"))
-    ap.add_argument("--start", type=int, default=0)
-    ap.add_argument("--count", type=int, default=100)
+def scene_parser(doc, out, start, count, spp, size):
+    """The command line every renderer here shares (render.py, layers.py,
+    lights.py): output folder, id range, quality, threads, Mitsuba variant,
+    with the caller's defaults; the caller may add its own flags."""
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default=out)
+    ap.add_argument("--start", type=int, default=start)
+    ap.add_argument("--count", type=int, default=count)
     ap.add_argument("--stride", type=int, default=1, help="render start, start+stride, ... (for several workers)")
-    ap.add_argument("--spp", type=int, default=64)
-    ap.add_argument("--size", default="256x192")
+    ap.add_argument("--spp", type=int, default=spp)
+    ap.add_argument("--size", default=size)
     ap.add_argument("--threads", type=int, default=2, help=">= 2 (1 deadlocked Mitsuba's writer)")
     ap.add_argument("--variant", default=None)
-    a = ap.parse_args()
-    import mitsuba as mi
+    return ap
+
+
+def render_ids(a, render_one):
+    """Sets Mitsuba up from `a` (scene_parser's flags) and renders ids
+    start, start+stride, ... with `render_one(mi, scene_id, size)`, one
+    status line each. A scene that raises is reported and retried next run."""
     import drjit as dr
+    import mitsuba as mi
 
     mi.set_variant(a.variant or pick_variant())
     dr.set_thread_count(max(2, a.threads))
     size = tuple(int(x) for x in a.size.split("x"))
     for sid in range(a.start, a.start + a.count * a.stride, a.stride):
         try:
-            r = render_scene(mi, sid, a.out, a.spp, size)
+            r = render_one(mi, sid, size)
         except Exception as ex:  # keep going; the scene is retried next run
             r = f"FAILED {ex!r}"
         print(f"scene {sid}: {r}", flush=True)
+
+
+def main():
+    a = scene_parser(__doc__, os.path.join(HERE, "..", "data", "render"), 0, 100, 64, "256x192").parse_args()
+    render_ids(a, lambda mi, sid, size: render_scene(mi, sid, a.out, a.spp, size))
 
 
 if __name__ == "__main__":
