@@ -2,6 +2,7 @@
 
 #[allow(clippy::wildcard_imports)]
 use super::*;
+use crate::infer::builtin;
 
 impl EditorApp {
     pub(super) fn menu_ui(&mut self, ui: &mut egui::Ui) {
@@ -141,44 +142,37 @@ impl EditorApp {
             ui.label(format!("backend: {short}"))
                 .on_hover_text(label.as_str());
             ui.separator();
+            // Each stage: "learned …" when it runs the shipped network, else its own name.
             let stages = &self.config.stages;
-            ui.label(stage_label(
-                "layers",
-                stages.intrinsic.name(),
-                crate::infer::builtin::INTRINSIC_NAME,
-                "learned (RGB shading)",
-            ));
-            ui.separator();
-            ui.label(stage_label(
-                "normals",
-                stages.normals.name(),
-                crate::infer::builtin::NORMALS_NAME,
-                "learned (object), layout prior (scene)",
-            ));
-            ui.separator();
-            ui.label(stage_label(
-                "depth",
-                stages.depth.name(),
-                crate::infer::builtin::DEPTH_NAME,
-                "learned",
-            ));
-            ui.separator();
-            ui.label(stage_label(
-                "light",
-                stages.light.name(),
-                crate::infer::builtin::LIGHT_NAME,
-                "learned direction",
-            ));
-            ui.separator();
+            let shipped = [
+                (
+                    "layers",
+                    stages.intrinsic.name(),
+                    builtin::INTRINSIC_NAME,
+                    "learned (RGB shading)",
+                ),
+                (
+                    "normals",
+                    stages.normals.name(),
+                    builtin::NORMALS_NAME,
+                    "learned (object), layout prior (scene)",
+                ),
+                ("depth", stages.depth.name(), builtin::DEPTH_NAME, "learned"),
+                (
+                    "light",
+                    stages.light.name(),
+                    builtin::LIGHT_NAME,
+                    "learned direction",
+                ),
+            ];
+            for (what, stage, name, learned) in shipped {
+                ui.label(stage_label(what, stage, name, learned));
+                ui.separator();
+            }
             // The shipped network's name is long: the bar says "learned"
             // (as for the other stages) and the hover text names it.
             let resh = self.config.stages.reshader.name().to_owned();
-            let short = stage_label(
-                "re-shader",
-                &resh,
-                crate::infer::builtin::RESHADE_NAME,
-                "learned",
-            );
+            let short = stage_label("re-shader", &resh, builtin::RESHADE_NAME, "learned");
             let t = match (self.edit.reshading, self.stats.last_reshade) {
                 (false, _) => "re-shading off".to_owned(),
                 (true, Some(d)) => format!("{short} · last {:.1} ms", d.as_secs_f64() * 1e3),
