@@ -24,10 +24,12 @@ linear luminance over the target's ("level"), and the decomposition's
 "albedo_level" (the object's albedo over the truth, relative to the same
 ratio around it in the crop), as medians and median factors off.
 
-Usage: composite_eval.py --split select|test [--variant NAME='FLAGS' ...] [--json F]
+Usage: composite_eval.py --split select|test [--set render|rooms] [--variant NAME='FLAGS' ...] [--json F]
 Default variants: default (no flags), no-albedo (--no-albedo), half (--albedo-strength 0.25).
 Needs a relight binary ($RELIGHT_BIN, else target/release/relight) and the
-held-out renders (training/run.sh render-held-out).
+held-out renders (training/run.sh render-held-out; for --set rooms,
+render-rooms-held-out: furnished rooms, half of them lit by a lamp, where a
+light estimate that reads props and lamps can show what it gains).
 """
 
 from __future__ import annotations
@@ -152,7 +154,11 @@ def eval_scene(bin_, d, variants, tmp, strips):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--split", default="select", choices=["select", "test", "all"])
-    ap.add_argument("--render-data", default=os.path.join(HERE, "data", "render"))
+    ap.add_argument("--set", default="render", choices=["render", "rooms"],
+                    help="render: the re-shader's held-out renders (floor and walls only); rooms: "
+                         "render/rooms.py's furnished rooms, half lit by a lamp")
+    ap.add_argument("--render-data", default=None,
+                    help="default training/data/render (set render), training/data/rooms_held (rooms)")
     ap.add_argument("--variant", action="append", default=[], metavar="NAME=FLAGS")
     ap.add_argument("--limit", type=int)
     ap.add_argument("--json")
@@ -167,10 +173,12 @@ def main():
     if a.strips:
         os.makedirs(a.strips, exist_ok=True)
     bin_ = relight_bin()
-    scenes = [os.path.join(a.render_data, f) for f in sorted(os.listdir(a.render_data))
-              if f.startswith("s") and "." not in f and int(f[1:6]) % 10 == 9]
-    scenes = [d for d in scenes if os.path.exists(os.path.join(d, "meta.json"))
-              and (a.split == "all" or split_of("render", int(os.path.basename(d)[1:6])) == a.split)]
+    data = a.render_data or os.path.join(HERE, "data", "render" if a.set == "render" else "rooms_held")
+    ids = {int(f[1:]): os.path.join(data, f) for f in os.listdir(data)
+           if f.startswith("s") and f[1:].isdigit() and os.path.exists(os.path.join(data, f, "meta.json"))}
+    # The render set's held-out ids are 9, 19, ...; every rooms scene is held out.
+    scenes = [ids[i] for i in sorted(ids) if (a.set == "rooms" or i % 10 == 9)
+              and (a.split == "all" or split_of(a.set, i) == a.split)]
     if a.limit:
         scenes = scenes[:a.limit]
     rows = []
@@ -189,7 +197,7 @@ def main():
         sys.exit("no scenes evaluated")
     keys = [k for k in rows[0] if k not in ("id", "kind", "camera")]
     levels = [k for k in keys if k.endswith("level")]
-    summary = {"split": a.split, "scenes": len(rows), "variants": {k: " ".join(v) for k, v in variants.items()},
+    summary = {"set": a.set, "split": a.split, "scenes": len(rows), "variants": {k: " ".join(v) for k, v in variants.items()},
                "mean": {k: float(np.nanmean([r[k] for r in rows])) for k in keys if k not in levels},
                # Levels as ratios: the median, and the median factor off (exp median |log|).
                "level_median": {k: float(np.nanmedian([r[k] for r in rows])) for k in levels},

@@ -25,6 +25,9 @@
 #       render-held-out eval-light
 #                              the learned light direction (assets/models/light.onnx,
 #                              LIGHT_MODEL_CARD.md; its body starts from the shipped normals net)
+#   training/run.sh setup render-rooms-held-out eval-rooms
+#                              end to end in furnished held-out rooms (render/rooms.py: props,
+#                              half lit by a lamp): shipped vs classical light vs all classical
 #   training/run.sh setup render-held-out eval-albedo
 #                              the albedo harmonization's default parts (composite_eval.py,
 #                              photo_compare.py; README "Albedo harmonization")
@@ -136,6 +139,21 @@ render_lights_held_out() {
   nice -n 19 "$PY" training/render/lights.py --out training/data/lights_held --start 290000 --count 60
   nice -n 19 "$PY" training/render/lights.py --out training/data/lights_held_near --start 291000 --count 40
 }
+# Held-out composites in furnished rooms (render/rooms.py: props, light A a lamp in half),
+# for composite_eval.py --set rooms (eval-rooms).
+render_rooms_held_out() {
+  nice -n 19 "$PY" training/render/rooms.py --out training/data/rooms_held --start 390000 --count 40
+}
+# End to end in those rooms: the shipped pipeline, the same with the classical light,
+# and the all-classical pipeline (intrinsic, normals, depth, light).
+eval_rooms() {
+  for split in select test; do
+    nice -n 19 "$PY" training/composite_eval.py --set rooms --split $split \
+      --json training/composite_eval_rooms_$split.json --variant "learned=" \
+      --variant "classical-light=--model light=classical" \
+      --variant "classical=--model intrinsic=classical --model normals=classical --model depth=classical --model light=classical"
+  done
+}
 train_light() {
   nice -n 19 "$PY" training/light_train.py --minutes 40 --limit 1000
   mkdir -p training/checkpoints_light_lamps
@@ -174,6 +192,7 @@ for s in "${steps[@]}"; do
     photos-layers) photos_layers ;; light-fit-check) light_fit_check ;;
     train-intrinsic) train_intrinsic ;; export-intrinsic) export_intrinsic ;;
     train-depth) train_depth ;; export-depth) export_depth ;;
+    render-rooms-held-out) render_rooms_held_out ;; eval-rooms) eval_rooms ;;
     render-lights) render_lights ;; render-lights-held-out) render_lights_held_out ;;
     train-light) train_light ;; export-light) export_light ;; eval-light) eval_light ;;
     prepare-reshade-layers) prepare_reshade_layers ;; train-reshade-layers) train_reshade_layers ;;

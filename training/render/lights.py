@@ -119,12 +119,17 @@ def describe(scene_id, n_lights):
     return desc
 
 
-def add_props(mi, sc, desc, tmpdir):
-    """The props as Mitsuba shapes (render.py's `add_parts`, per prop)."""
+def add_props(mi, sc, desc, tmpdir, matte=None):
+    """The props as Mitsuba shapes (render.py's `add_parts`, per prop); for
+    render.py's mattes black ("all") or left out ("object")."""
+    if matte == "object":
+        return sc
     T = mi.ScalarTransform4f
+    black = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.0, 0.0, 0.0]}}
     for j, p in enumerate(desc["props"]):
-        bsdfs = [{"type": "diffuse", "reflectance": {"type": "bitmap", "bitmap": mi.Bitmap(img), "raw": True,
-                                                      "to_uv": T().scale([2, 2, 1])}} for img, _ in p["textures"]]
+        bsdfs = [black if matte else
+                 {"type": "diffuse", "reflectance": {"type": "bitmap", "bitmap": mi.Bitmap(img), "raw": True,
+                                                     "to_uv": T().scale([2, 2, 1])}} for img, _ in p["textures"]]
         R.add_parts(mi, sc, p["parts"], np.array(p["M"]), bsdfs, tmpdir, f"prop{j}_", f"prop{j}_")
     return sc
 

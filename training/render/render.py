@@ -268,9 +268,11 @@ def render(mi, d):
     return img
 
 
-def coverage(mi, desc, tmp, size, s0):
-    """Fraction of each pixel covered by geometry (the rest sees the sky)."""
-    cv = render(mi, build(mi, desc, tmp, None, True, "all", spp=32, size=size, aov=False, seed=s0 + 5))
+def coverage(mi, desc, tmp, size, s0, extra=None):
+    """Fraction of each pixel covered by geometry (the rest sees the sky);
+    `extra` as in `render_scene`."""
+    sc = build(mi, desc, tmp, None, True, "all", spp=32, size=size, aov=False, seed=s0 + 5)
+    cv = render(mi, sc if extra is None else extra(mi, sc, desc, tmp, "all"))
     return np.clip(1.0 - cv[..., :3] @ LUM, 0, 1)
 
 
@@ -372,10 +374,14 @@ def release(tmp, lock):
         pass
 
 
-def render_scene(mi, scene_id, out, spp, size):
+def render_scene(mi, scene_id, out, spp, size, describe_fn=None, extra=None):
+    """Scene `scene_id` into `out/s{id:05d}` (the module doc's files).
+    `describe_fn(scene_id)` gives the scene (default: `describe`), and
+    `extra(mi, sc, desc, tmp, matte)` may add shapes to every pass's scene
+    dict (rooms.py's props), its meta going into meta.json's "extra"."""
     final = os.path.join(out, f"s{scene_id:05d}")
     if os.path.exists(os.path.join(final, "meta.json")):
-        return upgrade(mi, final, scene_id, size)
+        return upgrade(mi, final, scene_id, size) if describe_fn is None else "skip"
     os.makedirs(out, exist_ok=True)
     lock = take_lock(final)
     if lock is None:
@@ -385,16 +391,20 @@ def render_scene(mi, scene_id, out, spp, size):
         t0 = time.time()
         shutil.rmtree(tmp, ignore_errors=True)
         os.makedirs(tmp)
-        desc = describe(scene_id)
+        desc = (describe_fn or describe)(scene_id)
+
+        def scene(light, with_object, matte=None, **kw):
+            sc = build(mi, desc, tmp, light, with_object, matte, size=size, **kw)
+            return sc if extra is None else extra(mi, sc, desc, tmp, matte)
+
         s0 = scene_id * 8
-        ca = render(mi, build(mi, desc, tmp, desc["la"], True, spp=spp, size=size, seed=s0 + 1))
-        cb = render(mi, build(mi, desc, tmp, desc["lb"], True, spp=spp, size=size, seed=s0 + 2))
+        ca = render(mi, scene(desc["la"], True, spp=spp, seed=s0 + 1))
+        cb = render(mi, scene(desc["lb"], True, spp=spp, seed=s0 + 2))
         # The background only feeds the app's light fit: fewer samples do.
-        bg = render(mi, build(mi, desc, tmp, desc["la"], False, spp=max(16, spp // 3), size=size, aov=False,
-                              seed=s0 + 3))
-        mk = render(mi, build(mi, desc, tmp, None, True, "object", spp=32, size=size, aov=False, seed=s0 + 4))
+        bg = render(mi, scene(desc["la"], False, spp=max(16, spp // 3), aov=False, seed=s0 + 3))
+        mk = render(mi, scene(None, True, "object", spp=32, aov=False, seed=s0 + 4))
         mask = np.clip(1.0 - mk[..., :3] @ LUM, 0, 1)
-        cover = coverage(mi, desc, tmp, size, s0)
+        cover = coverage(mi, desc, tmp, size, s0, extra)
         # ch: 0-2 rgb, 3-5 albedo, 6-8 normal, 9 depth
         A = ca[..., 3:6]
         Sa, va = shading(ca[..., :3], A, cover)
@@ -421,6 +431,8 @@ def render_scene(mi, scene_id, out, spp, size):
             "textures": {"floor": desc["textures"]["floor"][1], "obj": [t[1] for t in desc["textures"]["obj"]]},
             "mask_fraction": float(mask.mean()), "coverage": True, "seconds": time.time() - t0, "variant": mi.variant(),
         }
+        if "extra_meta" in desc:
+            meta["extra"] = desc["extra_meta"]
         with open(os.path.join(tmp, "meta.json"), "w") as fh:
             json.dump(meta, fh, indent=1)
         publish(tmp, final)
