@@ -50,7 +50,10 @@ impl EditorApp {
             self.composite_at = Some(at);
         }
         let painter = ui.painter_at(rect);
-        painter.rect_filled(rect, 0.0, Color32::from_gray(24));
+        // The pane's grey only where the image is not: a software
+        // rasteriser shades every pixel of every shape, so nothing is drawn
+        // twice (the fill under the image was a million pixels a frame).
+        fill_around(&painter, rect, at.image_rect(), Color32::from_gray(24));
         let uv = ERect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0));
         let compare =
             ui.input(|i| i.key_down(commands::COMPARE)) && !ui.ctx().egui_wants_keyboard_input();
@@ -79,9 +82,10 @@ impl EditorApp {
                 painter.image(t.id(), r, uv, Color32::WHITE);
             }
         } else if let Some(t) = self.textures.get(&shown_layer) {
-            painter.image(t.id(), at.image_rect(), uv, Color32::WHITE);
-            // A drag frame's preview over the layer's region: drawn by the
-            // GPU, or the CPU's pane-scale image.
+            // A drag frame's preview over the layer's region (opaque): drawn
+            // by the GPU, or the CPU's pane-scale image; the layer's texture
+            // around it.
+            let mut hole = None;
             if let Some(r) = self.overlay_region {
                 let min = at.to_screen(Vec2::new(r.x as f32, r.y as f32));
                 let size = Vec2::new(r.width as f32, r.height as f32) * at.scale;
@@ -92,10 +96,13 @@ impl EditorApp {
                     .and_then(|f| gpu_layer(shown_layer, f.refined.is_some()).map(|l| (f, l)));
                 if let Some((frame, l)) = gpu {
                     painter.add(gpu_preview::pane_shape(frame, l, layer as usize, screen));
+                    hole = Some(screen);
                 } else if let Some(o) = self.overlays.get(&shown_layer) {
                     painter.image(o.id(), screen, uv, Color32::WHITE);
+                    hole = Some(screen);
                 }
             }
+            image_around(&painter, t.id(), at.image_rect(), hole);
         }
         // Title.
         let title = if shown_layer != layer {
@@ -251,6 +258,53 @@ impl EditorApp {
     }
 }
 
+/// `outer` less `hole`: up to four bands (above, below, left, right of
+/// the hole's part inside `outer`), or `outer` itself when they do not meet.
+fn bands(outer: ERect, hole: Option<ERect>) -> Vec<ERect> {
+    let Some(h) = hole.map(|h| h.intersect(outer)).filter(|h| h.is_positive()) else {
+        return vec![outer];
+    };
+    [
+        ERect::from_min_max(outer.min, Pos2::new(outer.max.x, h.min.y)),
+        ERect::from_min_max(Pos2::new(outer.min.x, h.max.y), outer.max),
+        ERect::from_min_max(Pos2::new(outer.min.x, h.min.y), Pos2::new(h.min.x, h.max.y)),
+        ERect::from_min_max(Pos2::new(h.max.x, h.min.y), Pos2::new(outer.max.x, h.max.y)),
+    ]
+    .into_iter()
+    .filter(|r| r.is_positive())
+    .collect()
+}
+
+/// Fills `rect` but for `image` with `color`, as one mesh (no anti-aliased
+/// edge to blend into the image's border).
+fn fill_around(painter: &egui::Painter, rect: ERect, image: ERect, color: Color32) {
+    let mut mesh = egui::Mesh::default();
+    for b in bands(rect, Some(image)) {
+        mesh.add_colored_rect(b, color);
+    }
+    if !mesh.is_empty() {
+        painter.add(egui::Shape::mesh(mesh));
+    }
+}
+
+/// Draws texture `id` over `image` but for `hole`, each band with its part
+/// of the texture, so each pixel samples what the whole image would give.
+fn image_around(painter: &egui::Painter, id: egui::TextureId, image: ERect, hole: Option<ERect>) {
+    let size = image.size();
+    if size.x <= 0.0 || size.y <= 0.0 {
+        return;
+    }
+    let mut mesh = egui::Mesh::with_texture(id);
+    for b in bands(image, hole) {
+        let uv = ERect::from_min_max(
+            ((b.min - image.min) / size).to_pos2(),
+            ((b.max - image.min) / size).to_pos2(),
+        );
+        mesh.add_rect_with_uv(b, uv, Color32::WHITE);
+    }
+    painter.add(egui::Shape::mesh(mesh));
+}
+
 /// What the GPU preview draws in a pane of `layer` (`None`: the light does
 /// not change it, or the refined shading is not there yet).
 fn gpu_layer(layer: Layer, has_refined: bool) -> Option<GpuLayer> {
@@ -284,4 +338,46 @@ fn opening_indicator(ui: &egui::Ui, area: ERect) {
     ));
     ui.ctx()
         .request_repaint_after(std::time::Duration::from_secs_f64(1.0 / STEPS));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn area(rs: &[ERect]) -> f32 {
+        rs.iter().map(|r| r.area()).sum()
+    }
+
+    #[test]
+    fn bands_cover_the_rect_but_the_hole_once() {
+        let outer = ERect::from_min_max(Pos2::new(0.0, 0.0), Pos2::new(100.0, 60.0));
+        let hole = ERect::from_min_max(Pos2::new(20.5, 10.25), Pos2::new(70.0, 45.0));
+        let b = bands(outer, Some(hole));
+        assert_eq!(b.len(), 4);
+        assert!((area(&b) - (outer.area() - hole.area())).abs() < 1e-3);
+        for (i, x) in b.iter().enumerate() {
+            assert!(outer.contains_rect(*x));
+            assert!(
+                !x.intersects(hole.shrink(1e-3)),
+                "band {i} overlaps the hole"
+            );
+            for y in &b[i + 1..] {
+                assert!(x.intersect(*y).area() <= 0.0, "bands overlap");
+            }
+        }
+    }
+
+    #[test]
+    fn a_hole_outside_leaves_the_rect_and_one_over_it_leaves_nothing() {
+        let outer = ERect::from_min_max(Pos2::new(0.0, 0.0), Pos2::new(10.0, 10.0));
+        let away = ERect::from_min_max(Pos2::new(20.0, 0.0), Pos2::new(30.0, 10.0));
+        assert_eq!(bands(outer, Some(away)), vec![outer]);
+        assert_eq!(bands(outer, None), vec![outer]);
+        assert!(bands(outer, Some(outer.expand(5.0))).is_empty());
+        // A hole over one edge leaves three bands, still exact.
+        let edge = ERect::from_min_max(Pos2::new(-5.0, 2.0), Pos2::new(4.0, 8.0));
+        let b = bands(outer, Some(edge));
+        assert_eq!(b.len(), 3);
+        assert!((area(&b) - (100.0 - 4.0 * 6.0)).abs() < 1e-4);
+    }
 }
