@@ -46,6 +46,7 @@ import torch.nn.functional as F
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
+from clock import Clock  # noqa: E402
 from layers_model import IntrinsicNet  # noqa: E402
 from layers_train import camera, crop_box, load_scenes, resize  # noqa: E402
 
@@ -146,7 +147,7 @@ def main():
     print(f"{len(scenes)} scenes loaded in {time.time() - t_load:.0f}s", flush=True)
     net = IntrinsicNet()
     opt = torch.optim.AdamW(net.parameters(), lr=a.lr, weight_decay=1e-4)
-    step, log = 0, []
+    step, log, st = 0, [], None
     last = os.path.join(a.ckpt, "last.pt")
     if os.path.exists(last):
         st = torch.load(last, map_location="cpu", weights_only=False)
@@ -157,17 +158,19 @@ def main():
     elif a.init and os.path.exists(a.init):
         init_from_normals(net, a.init)
         print(f"body initialised from {a.init}", flush=True)
+    clock = Clock(a.ckpt, a.minutes, st and st.get("clock"))
+    print(f"this run: {clock.report()}", flush=True)
     rng = np.random.default_rng([11, step])
-    t0, saved, first = time.time(), time.time(), step
+    saved, first = time.time(), step
     run = []
 
     def save():
         torch.save({"model": net.state_dict(), "opt": opt.state_dict(), "step": step, "log": log,
-                    "scenes": len(scenes)}, last + ".tmp")
+                    "scenes": len(scenes), "clock": clock.state()}, last + ".tmp")
         os.replace(last + ".tmp", last)
 
-    while time.time() - t0 < a.minutes * 60:
-        frac = (time.time() - t0) / (a.minutes * 60)
+    while clock.running():
+        frac = clock.frac()
         lr = a.lr * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * min(frac, 1.0))))
         lr *= min(1.0, (step - first + 1) / 100)
         for g in opt.param_groups:
@@ -186,12 +189,13 @@ def main():
         opt.step()
         run.append([total.item(), si.item(), g.item(), c.item()])
         step += 1
+        clock.tick()
         if step % 50 == 0:
             r = np.mean(run, 0)
             log.append({"step": step, "loss": float(r[0]), "si": float(r[1]), "grad": float(r[2]),
-                        "chroma": float(r[3]), "t": time.time() - t0})
+                        "chroma": float(r[3]), "t": clock.active})
             print(f"step {step} loss {r[0]:.4f} (si {r[1]:.4f} grad {r[2]:.4f} chroma {r[3]:.4f}) "
-                  f"lr {lr:.2e} {time.time() - t0:.0f}s", flush=True)
+                  f"lr {lr:.2e} {clock.active:.0f}s active", flush=True)
             run = []
         if time.time() - saved > 180:
             save()

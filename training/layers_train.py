@@ -31,11 +31,12 @@ kept (the normalisation's scale is positive), so nearer stays larger. With
 starts from the normals network's weights: the geometry it already knows.
 
 Optimiser: AdamW (weight decay 1e-4), gradient-norm clip 1, learning rate
-cosine from --lr to 5% of it over this call's --minutes of *active* time
+cosine from --lr to 5% of it over the run's --minutes of *active* time
 (a step that took over 30 s counts as 30 s, so `kill -STOP` to make room for
 a build does not eat the schedule). Checkpoints to
-training/checkpoints_layers/ (last.pt every 3 minutes and at the end,
-resumed on the next call). No held-out scene is read here: the final
+training/checkpoints_layers/ (last.pt every 3 minutes and at the end); a
+rerun resumes an interrupted run to its --minutes in all, and a finished
+one trains nothing (clock.py). No held-out scene is read here: the final
 checkpoint is the model (layers_eval.py measures it afterwards).
 
 Usage: layers_train.py [--net normals|depth] [--minutes 50] [--data training/data/layers]
@@ -58,6 +59,7 @@ from PIL import Image
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
+from clock import Clock  # noqa: E402
 from layers_model import DepthNet, NormalsNet  # noqa: E402
 from model import init_from_onnx  # noqa: E402
 
@@ -261,7 +263,7 @@ def main():
     p_obj = wts / wts.sum()
     print(f"{sum(sc['kind'] in BOXY for sc in scenes)} boxy scenes, weight {a.boxy_weight}", flush=True)
     opt = torch.optim.AdamW(net.parameters(), lr=a.lr, weight_decay=1e-4)
-    step, log = 0, []
+    step, log, st = 0, [], None
     last = os.path.join(a.ckpt, "last.pt")
     if a.init_onnx and not os.path.exists(last):
         print(f"body from {a.init_onnx}: {init_from_onnx(net, a.init_onnx)} tensors", flush=True)
@@ -271,19 +273,20 @@ def main():
         opt.load_state_dict(st["opt"])
         step, log = st["step"], st.get("log", [])
         print(f"resumed at step {step}", flush=True)
+    clock = Clock(a.ckpt, a.minutes, st and st.get("clock"))
+    print(f"this run: {clock.report()}", flush=True)
     rng = np.random.default_rng([7, step])
-    t0, saved, run, first = time.time(), time.time(), [], step
-    active, t_step = 0.0, time.time()
+    saved, run, first = time.time(), [], step
 
     def save():
         torch.save({"model": net.state_dict(), "opt": opt.state_dict(), "step": step, "log": log,
-                    "arch": {}, "net": a.net, "scenes": len(scenes)}, last + ".tmp")
+                    "arch": {}, "net": a.net, "scenes": len(scenes), "clock": clock.state()}, last + ".tmp")
         os.replace(last + ".tmp", last)
 
-    while active < a.minutes * 60:
-        # Cosine from --lr to 5% of it over this call's active minutes (like
+    while clock.running():
+        # Cosine from --lr to 5% of it over the run's active minutes (like
         # train.py), after a 100-step warm-up (also after a resume).
-        frac = active / (a.minutes * 60)
+        frac = clock.frac()
         lr = a.lr * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * min(frac, 1.0))))
         lr *= min(1.0, (step - first + 1) / 100)
         for g in opt.param_groups:
@@ -304,12 +307,10 @@ def main():
         opt.step()
         run.append(loss.item())
         step += 1
-        now = time.time()
-        active += min(now - t_step, 30.0)
-        t_step = now
+        clock.tick()
         if step % 50 == 0:
-            log.append({"step": step, "loss": float(np.mean(run)), "t": active})
-            print(f"step {step} loss {np.mean(run):.4f} lr {lr:.2e} {active:.0f}s active", flush=True)
+            log.append({"step": step, "loss": float(np.mean(run)), "t": clock.active})
+            print(f"step {step} loss {np.mean(run):.4f} lr {lr:.2e} {clock.active:.0f}s active", flush=True)
             run = []
         if time.time() - saved > 180:
             save()

@@ -14,7 +14,8 @@ normals net's scene contract).
 Loss: 1 - cos(predicted, true direction). The body starts from the shipped
 normals net (assets/models/normals.onnx) unless --init-onnx '' says scratch.
 Optimiser, schedule, checkpoints and resuming as layers_train.py (AdamW,
-cosine over this call's active minutes, training/checkpoints_light/last.pt
+cosine over the run's --minutes of active time (clock.py: a rerun resumes
+an interrupted run to that total, and a finished one trains nothing), training/checkpoints_light/last.pt
 every 3 minutes). No held-out scene is read here: light_eval.py measures
 the final checkpoint's export afterwards.
 
@@ -36,6 +37,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from layers_model import LightNet  # noqa: E402
 from layers_train import camera, resize  # noqa: E402
+from clock import Clock  # noqa: E402
 from model import init_from_onnx  # noqa: E402
 
 SIZES = [(192, 128), (160, 128), (192, 160), (224, 160), (128, 128), (128, 192), (224, 128)]
@@ -96,7 +98,7 @@ def main():
     print(f"{len(scenes)} scenes, {sum(len(s[0]) for s in scenes)} images", flush=True)
     net = LightNet()
     opt = torch.optim.AdamW(net.parameters(), lr=a.lr, weight_decay=1e-4)
-    step, log = 0, []
+    step, log, st = 0, [], None
     last = os.path.join(a.ckpt, "last.pt")
     if os.path.exists(last):
         st = torch.load(last, map_location="cpu", weights_only=False)
@@ -106,17 +108,18 @@ def main():
         print(f"resumed at step {step}", flush=True)
     elif a.init_onnx:
         print(f"body from {a.init_onnx}: {init_from_onnx(net, a.init_onnx)} tensors", flush=True)
+    clock = Clock(a.ckpt, a.minutes, st and st.get("clock"))
+    print(f"this run: {clock.report()}", flush=True)
     rng = np.random.default_rng([11, step])
     saved, run, first = time.time(), [], step
-    active, t_step = 0.0, time.time()
 
     def save():
         torch.save({"model": net.state_dict(), "opt": opt.state_dict(), "step": step, "log": log, "arch": {},
-                    "scenes": len(scenes)}, last + ".tmp")
+                    "scenes": len(scenes), "clock": clock.state()}, last + ".tmp")
         os.replace(last + ".tmp", last)
 
-    while active < a.minutes * 60:
-        frac = active / (a.minutes * 60)
+    while clock.running():
+        frac = clock.frac()
         lr = a.lr * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * min(frac, 1.0))))
         lr *= min(1.0, (step - first + 1) / 100)
         for g in opt.param_groups:
@@ -131,13 +134,12 @@ def main():
         opt.step()
         run.append(loss.item())
         step += 1
-        now = time.time()
-        active += min(now - t_step, 30.0)
-        t_step = now
+        clock.tick()
         if step % 50 == 0:
             deg = float(np.degrees(np.arccos(np.clip(1 - np.mean(run), -1, 1))))
-            log.append({"step": step, "loss": float(np.mean(run)), "t": active})
-            print(f"step {step} loss {np.mean(run):.4f} (~{deg:.1f} deg) lr {lr:.2e} {active:.0f}s active", flush=True)
+            log.append({"step": step, "loss": float(np.mean(run)), "t": clock.active})
+            print(f"step {step} loss {np.mean(run):.4f} (~{deg:.1f} deg) lr {lr:.2e} {clock.active:.0f}s active",
+                  flush=True)
             run = []
         if time.time() - saved > 180:
             save()

@@ -32,9 +32,10 @@
 #                              the albedo harmonization's default parts (composite_eval.py,
 #                              photo_compare.py; README "Albedo harmonization")
 #
-# Environment: SCENES (default 400: scene ids 0..SCENES-1), SPP (64), MINUTES (training
-# minutes for this call, default 50), RELIGHT_BIN (default target/release/relight, then
-# target/debug/relight), PYTHON (python3 for the venv). Heavy steps run under nice -n 19.
+# Environment: SCENES (default 400: scene ids 0..SCENES-1), SPP (64), MINUTES (a training
+# run's active minutes in all, default 50: a rerun resumes an interrupted run to that
+# total and a finished one trains nothing, training/clock.py), RELIGHT_BIN (default
+# target/release/relight, then target/debug/relight), PYTHON (python3 for the venv). Heavy steps run under nice -n 19.
 # Data and checkpoints go to training/data/ and training/checkpoints/ (git-ignored).
 set -euo pipefail
 cd "$(dirname "$0")/.."

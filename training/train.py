@@ -22,7 +22,8 @@ depend on them. With probability 0.5 (--bg-patch) a random box of the
 background's shading (not near the object) is darkened or brightened by
 0.05-3x, the target unchanged (bg_patch: decomposition errors of photos).
 
-Optimiser: AdamW (weight decay 1e-4), gradient-norm clip 1. Learning rate: cosine decay from --lr to 5% of it over this call's --minutes.
+Optimiser: AdamW (weight decay 1e-4), gradient-norm clip 1. Learning rate: cosine decay from --lr to 5% of it over the run's --minutes of active time
+(clock.py: a rerun resumes an interrupted run to that total; a finished one trains nothing).
 
 Speed: ~0.2 s per step (batch 12, 160x160) on 2 idle cores. Run it alone:
 with the renderer or a build on the same cores, PyTorch's OpenMP threads
@@ -53,6 +54,7 @@ import torch.nn.functional as F
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
+from clock import Clock  # noqa: E402
 from model import ReshadeNet, init_from_onnx, light_set_of, param_count, widen_inputs, with_light_set  # noqa: E402
 
 CROP = 160
@@ -275,13 +277,14 @@ def main():
     print(f"train samples {len(train.keys)}, val samples {len(val.keys)}", flush=True)
     net = ReshadeNet()
     opt = torch.optim.AdamW(net.parameters(), lr=a.lr, weight_decay=a.weight_decay)
-    step, seconds, best = 0, 0.0, float("inf")
+    step, seconds, best, clock_state = 0, 0.0, float("inf"), None
     last = os.path.join(a.ckpt, "last.pt")
     if os.path.exists(last):
         st = torch.load(last, map_location="cpu", weights_only=False)
         net.load_state_dict(st["model"])
         opt.load_state_dict(st["opt"])
         step, seconds, best = st["step"], st["seconds"], st.get("best", best)
+        clock_state = st.get("clock")
         print(f"resumed at step {step} ({seconds / 60:.1f} min trained), best val {best:.5f}", flush=True)
     elif a.init_onnx:
         print(f"initialised from {a.init_onnx}: {init_from_onnx(net, a.init_onnx)} tensors", flush=True)
@@ -297,20 +300,22 @@ def main():
     rng = np.random.default_rng(step + 12345)
     weights = {k: float(v) for k, v in (kv.split("=") for kv in a.variant_weights.split(",") if kv)}
     t_start = time.time()
+    clock = Clock(a.ckpt, a.minutes, clock_state)
+    print(f"this run: {clock.report()}", flush=True)
     t_ckpt = time.time()
     hist = []
 
     def save(path, extra=None):
         st = {"model": net.state_dict(), "opt": opt.state_dict(), "step": step,
-              "seconds": seconds + time.time() - t_start, "best": best, "arch": {},
+              "seconds": seconds + time.time() - t_start, "best": best, "arch": {}, "clock": clock.state(),
               "train_samples": len(train.keys), "val_samples": len(val.keys)}
         if extra:
             st.update(extra)
         torch.save(st, path + ".tmp")
         os.replace(path + ".tmp", path)
 
-    while time.time() - t_start < a.minutes * 60 and step < a.max_steps:
-        frac = (time.time() - t_start) / (a.minutes * 60)
+    while clock.running() and step < a.max_steps:
+        frac = clock.frac()
         for g in opt.param_groups:
             g["lr"] = a.lr * (0.05 + 0.95 * 0.5 * (1.0 + np.cos(np.pi * min(frac, 1.0))))
         x, t, al, v = train.batch(rng, a.batch, a.crop, weights)
@@ -320,10 +325,11 @@ def main():
         torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
         opt.step()
         step += 1
+        clock.tick()
         hist.append(loss.item())
         if step % 20 == 0:
             print(f"step {step} loss {np.mean(hist[-20:]):.5f} " + " ".join(f"{k} {v:.4f}" for k, v in parts.items())
-                  + f" | {(time.time() - t_start) / 60:.1f} min", flush=True)
+                  + f" | {clock.active / 60:.1f} active min", flush=True)
         if step % a.val_every == 0:
             if len(val.keys):
                 vn, vl = validate(net, val)
