@@ -41,6 +41,8 @@ pub struct BenchOpen {
     longest_interval: Duration,
     /// eframe's CPU time of a frame (UI, tessellation, paint submission).
     longest_cpu: f32,
+    /// Every frame's CPU time in order (which frame is the longest, and why).
+    frame_cpus: Vec<f32>,
     last_frame: Option<Instant>,
     frames: usize,
 }
@@ -63,6 +65,7 @@ impl BenchOpen {
             longest_parts: Vec::new(),
             longest_interval: Duration::ZERO,
             longest_cpu: 0.0,
+            frame_cpus: Vec::new(),
             last_frame: None,
             frames: 0,
         }
@@ -111,6 +114,7 @@ impl BenchOpen {
             self.longest_parts.clone_from(&app.stats.frame_parts);
         }
         self.longest_cpu = self.longest_cpu.max(frame_cpu.unwrap_or(0.0));
+        self.frame_cpus.extend(frame_cpu);
         if let Some(prev) = self.last_frame {
             self.longest_interval = self.longest_interval.max(now - prev);
         }
@@ -200,6 +204,12 @@ impl BenchOpen {
             .map(|(n, d)| format!("{n} {:.1} ms", d.as_secs_f64() * 1e3))
             .collect();
         s += &format!("longest UI pass's parts: {}\n", parts.join(", "));
+        let cpus: Vec<String> = self
+            .frame_cpus
+            .iter()
+            .map(|c| format!("{:.0}", c * 1e3))
+            .collect();
+        s += &format!("frame CPU by frame, ms: {}\n", cpus.join(" "));
         for e in app.errors() {
             s += &format!("error shown: {e}\n");
         }

@@ -46,11 +46,13 @@ use crate::export::ExportFormat;
 use crate::pipeline::AlbedoResult;
 
 mod input;
+mod layer_textures;
 mod panes_ui;
 mod preview;
 mod recovery;
 mod status;
 
+use layer_textures::{LayerTextures, TextureKey};
 pub use preview::FirstPreview;
 use preview::FirstPreviewRequest;
 
@@ -231,8 +233,8 @@ pub struct EditorApp {
     albedo_gen: u64,
     refined: Option<Refined>,
     shown: Option<ShownKey>,
-    textures: HashMap<Layer, TextureHandle>,
-    bg_texture: Option<TextureHandle>,
+    /// The scene's layers and clean background, made when first drawn.
+    textures: LayerTextures,
     fg_texture: Option<TextureHandle>,
     view: View,
     maximised: Option<Layer>,
@@ -348,8 +350,7 @@ impl EditorApp {
             albedo_gen: 0,
             refined: None,
             shown: None,
-            textures: HashMap::new(),
-            bg_texture: None,
+            textures: LayerTextures::default(),
             fg_texture: None,
             view: View::default(),
             maximised: None,
@@ -883,7 +884,7 @@ impl EditorApp {
     fn poll_jobs(&mut self, ctx: &egui::Context) {
         for (kind, result) in self.jobs.poll() {
             match result {
-                Ok(JobOutput::Scene { scene, intent }) => self.scene_loaded(ctx, scene, intent),
+                Ok(JobOutput::Scene { scene, intent }) => self.scene_loaded(scene, intent),
                 Ok(JobOutput::Object { object, intent }) => {
                     self.object_loaded(ctx, object, intent);
                 }
@@ -947,7 +948,7 @@ impl EditorApp {
         }
     }
 
-    fn scene_loaded(&mut self, ctx: &egui::Context, scene: SceneData, intent: LoadIntent) {
+    fn scene_loaded(&mut self, scene: SceneData, intent: LoadIntent) {
         self.notes.extend(scene.analysis.warnings.iter().cloned());
         if let Some(p) = &scene.path {
             self.recent.push(RecentEntry {
@@ -956,7 +957,7 @@ impl EditorApp {
                 mask: None,
             });
         }
-        self.set_scene(ctx, scene, intent);
+        self.set_scene(scene, intent);
     }
 
     fn object_loaded(&mut self, ctx: &egui::Context, object: ObjectSource, intent: LoadIntent) {
@@ -1001,19 +1002,15 @@ impl EditorApp {
         self.history.reset(self.edit);
     }
 
-    fn set_scene(&mut self, ctx: &egui::Context, scene: SceneData, intent: LoadIntent) {
-        let opts = texture_options();
-        self.textures.clear();
+    fn set_scene(&mut self, scene: SceneData, intent: LoadIntent) {
         self.dirty = None;
-        for (layer, img) in &scene.images {
-            self.textures.insert(
-                *layer,
-                ctx.load_texture(layer.texture_name(), img.clone(), opts),
-            );
-        }
-        if let Some(img) = scene.images.get(&Layer::Original) {
-            self.bg_texture = Some(ctx.load_texture("relight-background", img.clone(), opts));
-        }
+        // Made when a pane draws them or one a frame (twelve at once cost
+        // that frame 80-160 ms of CPU under a software rasteriser).
+        self.textures.reset(
+            &scene.images,
+            scene.images.get(&Layer::Original),
+            texture_options(),
+        );
         let same_size = self.scene.as_ref().is_some_and(|s| {
             (s.full.width(), s.full.height()) == (scene.full.width(), scene.full.height())
         });
@@ -1035,12 +1032,9 @@ impl EditorApp {
             self.restore_region(old, rect, &covered);
         }
         let at = [rect.x, rect.y];
-        let opts = texture_options();
         // Moved into the textures, not copied (they are not needed after).
         for (layer, img) in placed.images.drain() {
-            if let Some(t) = self.textures.get_mut(&layer) {
-                t.set_partial(at, img, opts);
-            }
+            self.textures.write(TextureKey::Layer(layer), at, img);
         }
         self.mark_dirty(rect);
         if self.light_from_estimate {
@@ -1061,11 +1055,8 @@ impl EditorApp {
     /// overwritten by a new placement's blocks).
     fn restore_region(&mut self, r: Rect, rect: Rect, covered: &[Layer]) {
         let Some(scene) = &self.scene else { return };
-        let opts = texture_options();
-        for (layer, t) in &mut self.textures {
-            let Some(base) = scene.images.get(layer) else {
-                continue;
-            };
+        for (layer, base) in &scene.images {
+            let key = TextureKey::Layer(*layer);
             let parts = if covered.contains(layer) {
                 r.minus(rect)
             } else {
@@ -1074,7 +1065,7 @@ impl EditorApp {
             for part in parts {
                 let block = session::crop_image(base, part);
                 if block.width() > 0 && block.height() > 0 {
-                    t.set_partial([part.x, part.y], block, opts);
+                    self.textures.write(key, [part.x, part.y], block);
                 }
             }
         }
@@ -1181,6 +1172,7 @@ impl EditorApp {
         self.repaint.attach(&ctx);
         self.start();
         self.stats.frame_parts.clear();
+        self.textures.begin_frame();
         let t = Instant::now();
         self.poll_jobs(&ctx);
         self.stats.part("results landing", t);
@@ -1295,6 +1287,11 @@ impl EditorApp {
             // and at every job stage). While placement input settles, frames
             // keep coming so the analysis starts on time.
             ctx.request_repaint_after(Duration::from_millis(if resting { 250 } else { 30 }));
+        }
+        // Layer textures no pane has drawn yet: one a frame, on the frames
+        // that come anyway while busy, on frames of their own at rest.
+        if self.textures.upload_next(&ctx) && !self.is_busy() {
+            ctx.request_repaint_after(Duration::from_millis(100));
         }
     }
 }

@@ -75,13 +75,18 @@ impl EditorApp {
             layer
         };
         if layer == Layer::Composite && object_moved && !compare {
-            if let Some(t) = &self.bg_texture {
+            let ctx = ui.ctx().clone();
+            if let Some(t) = self.textures.get(&ctx, TextureKey::Background) {
                 painter.image(t.id(), at.image_rect(), uv, Color32::WHITE);
             }
             if let (Some(t), Some(r)) = (&self.fg_texture, footprint) {
                 painter.image(t.id(), r, uv, Color32::WHITE);
             }
-        } else if let Some(t) = self.textures.get(&shown_layer) {
+        } else if let Some(tid) = self
+            .textures
+            .get(&ui.ctx().clone(), TextureKey::Layer(shown_layer))
+            .map(TextureHandle::id)
+        {
             // A drag frame's preview over the layer's region (opaque): drawn
             // by the GPU, or the CPU's pane-scale image; the layer's texture
             // around it.
@@ -102,7 +107,7 @@ impl EditorApp {
                     hole = Some(screen);
                 }
             }
-            image_around(&painter, t.id(), at.image_rect(), hole);
+            image_around(&painter, tid, at.image_rect(), hole);
         }
         // Title.
         let title = if shown_layer != layer {

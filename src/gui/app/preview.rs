@@ -47,9 +47,11 @@ impl EditorApp {
             &rgb_image(&alb.harmonized, &self.lut),
             &p.analysis.mask,
         );
-        if let Some(t) = self.textures.get_mut(&Layer::HarmonizedAlbedo) {
-            t.set_partial([rect.x, rect.y], block, texture_options());
-        }
+        self.textures.write(
+            TextureKey::Layer(Layer::HarmonizedAlbedo),
+            [rect.x, rect.y],
+            block,
+        );
         self.mark_dirty(rect);
     }
 
@@ -314,14 +316,11 @@ impl EditorApp {
 
     /// Writes a display-resolution preview into the layer textures.
     fn show_display_pass(&mut self, out: PreviewOut) {
-        let opts = texture_options();
         let region = out.images.region;
         let at = [region.x, region.y];
         let shadow = out.shadow;
         for (layer, img) in out.layers() {
-            if let Some(t) = self.textures.get_mut(&layer) {
-                t.set_partial(at, img, opts);
-            }
+            self.textures.write(TextureKey::Layer(layer), at, img);
         }
         self.shadow_rect = shadow;
         self.mark_dirty(region);
