@@ -68,11 +68,13 @@ def camera_change(lin, mask, sid):
     return a * changed + (1 - a) * lin, {"gain": gain, "wb": wb.tolist(), "gamma": gamma}
 
 
-def run(bin_, bg, comp, mask, out, flags, light=None, layers=None):
+def run(bin_, bg, comp, mask, out, flags, light=None, layers=None, light_json=None):
     cmd = [bin_, "harmonize", "--bg", bg, "--composite", comp, "--mask", mask, "--out", out, "--shadow", "off"]
     cmd += flags
     if layers:
         cmd += ["--layers", layers]
+    if light_json:
+        cmd += ["--light-json", light_json]
     if light is not None:
         cmd += ["--light", ",".join(f"{v:.6f}" for v in light["direction_cam"]),
                 "--strength", f"{light['strength']:.6f}", "--ambient", f"{light['ambient']:.6f}"]
@@ -92,7 +94,24 @@ def save(path, srgb):
     Image.fromarray((np.clip(srgb, 0, 1) * 255 + 0.5).astype(np.uint8)).save(path)
 
 
-def eval_scene(bin_, d, variants, tmp, strips):
+def mixed_lights(est_json, true_light):
+    """The estimated light (its --light-json record) typed back in
+    ("estset": what typing a light in changes by itself, the re-shader's
+    `light_set`), and with one part from the true one: "truedir" the true
+    direction at the estimated strength and ambient, "truelevel" the
+    estimated direction at the true strength and ambient (the
+    decomposition's units)."""
+    est = json.load(open(est_json))
+    d = np.asarray(est["direction"], float)
+    d_est = d / max(np.linalg.norm(d), 1e-9)
+    s_est = float(est.get("strength", np.linalg.norm(d)))
+    return {"estset": {"direction_cam": d_est.tolist(), "strength": s_est, "ambient": est["ambient"]},
+            "truedir": {"direction_cam": true_light["direction_cam"], "strength": s_est, "ambient": est["ambient"]},
+            "truelevel": {"direction_cam": d_est.tolist(), "strength": true_light["strength"],
+                          "ambient": true_light["ambient"]}}
+
+
+def eval_scene(bin_, d, variants, tmp, strips, light_parts=False):
     meta = json.load(open(os.path.join(d, "meta.json")))
     z = np.load(os.path.join(d, "truth.npz"))
     mask_path, bg = os.path.join(d, "mask.png"), os.path.join(d, "bg.png")
@@ -137,12 +156,21 @@ def eval_scene(bin_, d, variants, tmp, strips):
                     row[key] = row[key + "/gainfree"] = float("nan")
                     continue
                 o = os.path.join(tmp, "o.png")
-                run(bin_, bg, paths[kname], mask_path, o, flags, light)
+                lj = os.path.join(tmp, "est_light.json")
+                run(bin_, bg, paths[kname], mask_path, o, flags, light, light_json=lj if lname == "est" else None)
+                outs = [(key, o)]
+                if light_parts and lname == "est" and true_light is not None:
+                    for part, mixed in mixed_lights(lj, true_light).items():
+                        po = os.path.join(tmp, f"o_{part}.png")
+                        run(bin_, bg, paths[kname], mask_path, po, flags, mixed)
+                        outs.append((f"{vname}/{kname}/{part}", po))
+                for k_, path in outs:
+                    img = load_rgb(path)
+                    row[k_] = psnr(img, comp_a, inside)
+                    row[k_ + "/gainfree"] = gain_free_psnr(img, comp_a, inside)
+                    lin_out, lin_t = srgb_to_linear(img)[inside] @ LUM, srgb_to_linear(comp_a)[inside] @ LUM
+                    row[k_ + "/level"] = float(lin_out.mean() / max(lin_t.mean(), 1e-6))
                 img = load_rgb(o)
-                row[key] = psnr(img, comp_a, inside)
-                row[key + "/gainfree"] = gain_free_psnr(img, comp_a, inside)
-                lin_out, lin_t = srgb_to_linear(img)[inside] @ LUM, srgb_to_linear(comp_a)[inside] @ LUM
-                row[key + "/level"] = float(lin_out.mean() / max(lin_t.mean(), 1e-6))
                 if lname == "est":
                     pics.append(img)
     if strips:
@@ -163,6 +191,9 @@ def main():
     ap.add_argument("--limit", type=int)
     ap.add_argument("--json")
     ap.add_argument("--strips", help="write comp_a | x | x camera | each variant's est output")
+    ap.add_argument("--light-parts", action="store_true",
+                    help="also the estimated light with the true direction (truedir) or the true "
+                         "strength and ambient (truelevel): which part of the light costs what")
     a = ap.parse_args()
     variants = {"default": [], "no-albedo": ["--no-albedo"], "half": ["--albedo-strength", "0.25"]}
     if a.variant:
@@ -185,7 +216,7 @@ def main():
     for d in scenes:
         with tempfile.TemporaryDirectory() as tmp:
             try:
-                r = eval_scene(bin_, d, variants, tmp, a.strips)
+                r = eval_scene(bin_, d, variants, tmp, a.strips, a.light_parts)
             except RuntimeError as e:
                 print(f"{os.path.basename(d)}: relight failed: {e}", file=sys.stderr)
                 continue
@@ -195,18 +226,25 @@ def main():
               "  (plain/camera, est light)", flush=True)
     if not rows:
         sys.exit("no scenes evaluated")
-    keys = [k for k in rows[0] if k not in ("id", "kind", "camera")]
-    levels = [k for k in keys if k.endswith("level")]
-    summary = {"set": a.set, "split": a.split, "scenes": len(rows), "variants": {k: " ".join(v) for k, v in variants.items()},
-               "mean": {k: float(np.nanmean([r[k] for r in rows])) for k in keys if k not in levels},
-               # Levels as ratios: the median, and the median factor off (exp median |log|).
-               "level_median": {k: float(np.nanmedian([r[k] for r in rows])) for k in levels},
-               "level_factor_off": {k: float(np.exp(np.nanmedian([abs(np.log(r[k])) for r in rows])))
-                                    for k in levels}}
+    summary = summarize(rows, {"set": a.set, "split": a.split, "scenes": len(rows),
+                               "variants": {k: " ".join(v) for k, v in variants.items()}})
     print(json.dumps(summary, indent=1))
     if a.json:
         with open(a.json, "w") as fh:
             json.dump({"summary": summary, "scenes": rows}, fh, indent=1)
+
+
+def summarize(rows, head):
+    """Means of the PSNRs, and the level ratios (keys "albedo_level" and "*/level";
+    not "*/truelevel", a PSNR) as medians."""
+    keys = [k for k in rows[0] if k not in ("id", "kind", "camera")]
+    levels = [k for k in keys if k == "albedo_level" or k.endswith("/level")]
+    return {**head,
+            "mean": {k: float(np.nanmean([r[k] for r in rows])) for k in keys if k not in levels},
+            # Levels as ratios: the median, and the median factor off (exp median |log|).
+            "level_median": {k: float(np.nanmedian([r[k] for r in rows])) for k in levels},
+            "level_factor_off": {k: float(np.exp(np.nanmedian([abs(np.log(r[k])) for r in rows])))
+                                 for k in levels}}
 
 
 if __name__ == "__main__":

@@ -27,7 +27,8 @@
 #                              LIGHT_MODEL_CARD.md; its body starts from the shipped normals net)
 #   training/run.sh setup render-rooms-held-out eval-rooms
 #                              end to end in furnished held-out rooms (render/rooms.py: props,
-#                              half lit by a lamp): shipped vs classical light vs all classical
+#                              half lit by a lamp): shipped vs classical light vs all classical;
+#                              eval-rooms-parts: which part of the light costs what
 #   training/run.sh setup render-held-out eval-albedo
 #                              the albedo harmonization's default parts (composite_eval.py,
 #                              photo_compare.py; README "Albedo harmonization")
@@ -155,6 +156,14 @@ eval_rooms() {
       --variant "classical=--model intrinsic=classical --model normals=classical --model depth=classical --model light=classical"
   done
 }
+# Which part of the light costs what in those rooms: the estimate typed back in, with the
+# true direction, with the true strength and ambient (README "Learned light").
+eval_rooms_parts() {
+  for split in select test; do
+    nice -n 19 "$PY" training/composite_eval.py --set rooms --split $split --variant "learned=" \
+      --light-parts --json training/composite_eval_rooms_parts_$split.json
+  done
+}
 train_light() {
   nice -n 19 "$PY" training/light_train.py --minutes 40 --limit 1000
   mkdir -p training/checkpoints_light_lamps
@@ -194,6 +203,7 @@ for s in "${steps[@]}"; do
     train-intrinsic) train_intrinsic ;; export-intrinsic) export_intrinsic ;;
     train-depth) train_depth ;; export-depth) export_depth ;;
     render-rooms-held-out) render_rooms_held_out ;; eval-rooms) eval_rooms ;;
+    eval-rooms-parts) eval_rooms_parts ;;
     render-lights) render_lights ;; render-lights-held-out) render_lights_held_out ;;
     train-light) train_light ;; export-light) export_light ;; eval-light) eval_light ;;
     prepare-reshade-layers) prepare_reshade_layers ;; train-reshade-layers) train_reshade_layers ;;
