@@ -485,6 +485,22 @@ fn digit_keys_switch_layers() {
     assert!(h.query_by_label("Albedo pane").is_some());
 }
 
+/// A pane outside the grid shows the placed object too: its texture is made
+/// when first drawn (`layer_textures`), with the placement's block in it.
+#[test]
+fn a_pane_first_drawn_after_the_placement_shows_the_object() {
+    let mut h = demo_harness();
+    h.key_press(Key::Num6);
+    settle(&mut h);
+    let pane = h.get_by_label("Mask pane").rect();
+    let img = h.render().unwrap();
+    let mask = crop(&img, pane, 1.0);
+    let white = mask.pixels().filter(|p| p.0[0] > 200).count();
+    let share = white as f64 / f64::from(mask.width() * mask.height());
+    // The demo ball covers a sixth or so of the frame; the scene's own mask is black.
+    assert!((0.03..0.5).contains(&share), "white share {share}");
+}
+
 fn set_text(h: &mut Harness<'static, EditorApp>, label: &str, text: &str) {
     h.get_by_label(label).focus();
     h.step();
