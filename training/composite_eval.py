@@ -148,6 +148,14 @@ def eval_scene(bin_, d, variants, tmp, strips, light_parts=False):
         row[f"input_{kname}"] = psnr(img, comp_a, inside)
         row[f"input_{kname}_gainfree"] = gain_free_psnr(img, comp_a, inside)
     pics = []
+    # The target's mean luminance inside the object, the denominator of every "/level".
+    target_level = max(float((srgb_to_linear(comp_a)[inside] @ LUM).mean()), 1e-6)
+
+    def score(k_, img):
+        row[k_] = psnr(img, comp_a, inside)
+        row[k_ + "/gainfree"] = gain_free_psnr(img, comp_a, inside)
+        row[k_ + "/level"] = float((srgb_to_linear(img)[inside] @ LUM).mean() / target_level)
+
     for vname, flags in variants.items():
         for kname in inputs:
             for lname, light in (("est", None), ("true", true_light)):
@@ -156,23 +164,18 @@ def eval_scene(bin_, d, variants, tmp, strips, light_parts=False):
                     row[key] = row[key + "/gainfree"] = float("nan")
                     continue
                 o = os.path.join(tmp, "o.png")
-                lj = os.path.join(tmp, "est_light.json")
-                run(bin_, bg, paths[kname], mask_path, o, flags, light, light_json=lj if lname == "est" else None)
-                outs = [(key, o)]
-                if light_parts and lname == "est" and true_light is not None:
+                parts = light_parts and lname == "est" and true_light is not None
+                lj = os.path.join(tmp, "est_light.json") if parts else None
+                run(bin_, bg, paths[kname], mask_path, o, flags, light, light_json=lj)
+                img = load_rgb(o)
+                score(key, img)
+                if lname == "est":
+                    pics.append(img)
+                if parts:
                     for part, mixed in mixed_lights(lj, true_light).items():
                         po = os.path.join(tmp, f"o_{part}.png")
                         run(bin_, bg, paths[kname], mask_path, po, flags, mixed)
-                        outs.append((f"{vname}/{kname}/{part}", po))
-                for k_, path in outs:
-                    img = load_rgb(path)
-                    row[k_] = psnr(img, comp_a, inside)
-                    row[k_ + "/gainfree"] = gain_free_psnr(img, comp_a, inside)
-                    lin_out, lin_t = srgb_to_linear(img)[inside] @ LUM, srgb_to_linear(comp_a)[inside] @ LUM
-                    row[k_ + "/level"] = float(lin_out.mean() / max(lin_t.mean(), 1e-6))
-                img = load_rgb(o)
-                if lname == "est":
-                    pics.append(img)
+                        score(f"{vname}/{kname}/{part}", load_rgb(po))
     if strips:
         save(os.path.join(strips, f"c{meta['id']:05d}.png"),
              np.concatenate([comp_a, inputs["plain"], inputs["camera"]] + pics, 1))

@@ -39,9 +39,8 @@ pub struct BenchOpen {
     /// The longest UI pass's parts ([`crate::gui::app::Stats::frame_parts`]).
     longest_parts: Vec<(&'static str, Duration)>,
     longest_interval: Duration,
-    /// eframe's CPU time of a frame (UI, tessellation, paint submission).
-    longest_cpu: f32,
-    /// Every frame's CPU time in order (which frame is the longest, and why).
+    /// eframe's CPU time of every frame (UI, tessellation, paint
+    /// submission), in order: the longest, and which frame it was.
     frame_cpus: Vec<f32>,
     last_frame: Option<Instant>,
     frames: usize,
@@ -64,7 +63,6 @@ impl BenchOpen {
             longest_ui: (Duration::ZERO, ""),
             longest_parts: Vec::new(),
             longest_interval: Duration::ZERO,
-            longest_cpu: 0.0,
             frame_cpus: Vec::new(),
             last_frame: None,
             frames: 0,
@@ -113,7 +111,6 @@ impl BenchOpen {
             self.longest_ui = (ui_time, during);
             self.longest_parts.clone_from(&app.stats.frame_parts);
         }
-        self.longest_cpu = self.longest_cpu.max(frame_cpu.unwrap_or(0.0));
         self.frame_cpus.extend(frame_cpu);
         if let Some(prev) = self.last_frame {
             self.longest_interval = self.longest_interval.max(now - prev);
@@ -194,7 +191,7 @@ impl BenchOpen {
             "\nlongest UI pass {:.1} ms ({}), longest frame CPU {:.1} ms, longest gap between frames {:.0} ms (the editor's own schedule: 250 ms at rest), {} frames\n",
             self.longest_ui.0.as_secs_f64() * 1e3,
             self.longest_ui.1,
-            f64::from(self.longest_cpu) * 1e3,
+            f64::from(self.frame_cpus.iter().copied().fold(0.0, f32::max)) * 1e3,
             self.longest_interval.as_secs_f64() * 1e3,
             self.frames
         );

@@ -3,8 +3,8 @@
 //! A new background brings eleven display-size layers and the clean
 //! background the object is dragged over (1600x1066 RGBA each at the demo's
 //! size). Uploading all twelve in the frame the scene landed cost that frame
-//! 75-98 ms of CPU under a software rasteriser (`--bench-open`'s longest frame
-//! CPU). Now a texture is made when a pane first draws it, and at most one
+//! 80-157 ms of CPU under a software rasteriser (`--bench-open`'s longest frame
+//! CPU; 35 ms since). Now a texture is made when a pane first draws it, and at most one
 //! more a frame ([`LayerTextures::upload_next`]); a write into a layer not
 //! made yet waits, in order, and is applied when it is.
 
@@ -43,24 +43,23 @@ pub struct LayerTextures {
     made: HashMap<TextureKey, TextureHandle>,
     waiting: HashMap<TextureKey, Waiting>,
     options: TextureOptions,
-    /// Textures made in this frame (see [`Self::begin_frame`]).
-    made_this_frame: usize,
+    /// Whether this frame made a texture (see [`Self::begin_frame`]).
+    made_in_frame: bool,
 }
 
 impl LayerTextures {
-    /// Forgets every texture; `images` become the textures to make, `background`
-    /// the clean background's.
-    pub fn reset(
-        &mut self,
-        images: &HashMap<Layer, Arc<ColorImage>>,
-        background: Option<&Arc<ColorImage>>,
-        options: TextureOptions,
-    ) {
+    /// Forgets every texture; `images` become the textures to make, and the
+    /// naive paste's ([`Layer::Original`]) also the clean background's (a
+    /// texture of its own: the layer's gets the object written into it).
+    pub fn reset(&mut self, images: &HashMap<Layer, Arc<ColorImage>>, options: TextureOptions) {
         self.made.clear();
         self.waiting.clear();
         self.options = options;
         let layers = images.iter().map(|(l, img)| (TextureKey::Layer(*l), img));
-        for (key, img) in layers.chain(background.map(|b| (TextureKey::Background, b))) {
+        let background = images
+            .get(&Layer::Original)
+            .map(|b| (TextureKey::Background, b));
+        for (key, img) in layers.chain(background) {
             self.waiting.insert(
                 key,
                 Waiting {
@@ -73,7 +72,7 @@ impl LayerTextures {
 
     /// Called once at the start of each frame.
     pub fn begin_frame(&mut self) {
-        self.made_this_frame = 0;
+        self.made_in_frame = false;
     }
 
     /// The texture of `key`, made now if it was waiting; `None` if the scene has no such image.
@@ -94,7 +93,7 @@ impl LayerTextures {
     /// Makes one waiting texture (in [`Layer::ALL`]'s order, the background
     /// last) unless this frame already made one. Returns whether any still wait.
     pub fn upload_next(&mut self, ctx: &egui::Context) -> bool {
-        if self.made_this_frame == 0 {
+        if !self.made_in_frame {
             let next = Layer::ALL
                 .into_iter()
                 .map(TextureKey::Layer)
@@ -128,7 +127,7 @@ impl LayerTextures {
             t.set_partial(at, img, self.options);
         }
         self.made.insert(key, t);
-        self.made_this_frame += 1;
+        self.made_in_frame = true;
     }
 }
 
@@ -140,8 +139,8 @@ mod tests {
         ColorImage::new([w, h], vec![egui::Color32::from_gray(v); w * h])
     }
 
-    fn scene() -> HashMap<Layer, Arc<ColorImage>> {
-        [Layer::Composite, Layer::Albedo, Layer::Depth]
+    fn scene(layers: [Layer; 3]) -> HashMap<Layer, Arc<ColorImage>> {
+        layers
             .into_iter()
             .map(|l| (l, Arc::new(image(8, 6, 10))))
             .collect()
@@ -151,8 +150,9 @@ mod tests {
     fn nothing_is_uploaded_until_drawn_or_one_a_frame() {
         let ctx = egui::Context::default();
         let mut t = LayerTextures::default();
-        let bg = Arc::new(image(8, 6, 20));
-        t.reset(&scene(), Some(&bg), TextureOptions::LINEAR);
+        // The naive paste's image is the clean background's too.
+        let layers = [Layer::Composite, Layer::Albedo, Layer::Original];
+        t.reset(&scene(layers), TextureOptions::LINEAR);
         assert_eq!(t.waiting(), 4);
         // A pane draws the albedo: made now; that frame makes no other.
         t.begin_frame();
@@ -174,7 +174,9 @@ mod tests {
     fn writes_wait_for_their_texture_and_apply_in_order() {
         let ctx = egui::Context::default();
         let mut t = LayerTextures::default();
-        t.reset(&scene(), None, TextureOptions::LINEAR);
+        // No naive paste: no background either.
+        let layers = [Layer::Composite, Layer::Albedo, Layer::Depth];
+        t.reset(&scene(layers), TextureOptions::LINEAR);
         let key = TextureKey::Layer(Layer::Depth);
         t.write(key, [1, 1], image(2, 2, 200));
         t.write(key, [2, 2], image(2, 2, 100));

@@ -1005,12 +1005,8 @@ impl EditorApp {
     fn set_scene(&mut self, scene: SceneData, intent: LoadIntent) {
         self.dirty = None;
         // Made when a pane draws them or one a frame (twelve at once cost
-        // that frame 80-160 ms of CPU under a software rasteriser).
-        self.textures.reset(
-            &scene.images,
-            scene.images.get(&Layer::Original),
-            texture_options(),
-        );
+        // that frame 80-157 ms of CPU under a software rasteriser).
+        self.textures.reset(&scene.images, texture_options());
         let same_size = self.scene.as_ref().is_some_and(|s| {
             (s.full.width(), s.full.height()) == (scene.full.width(), scene.full.height())
         });

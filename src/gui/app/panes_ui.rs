@@ -75,8 +75,7 @@ impl EditorApp {
             layer
         };
         if layer == Layer::Composite && object_moved && !compare {
-            let ctx = ui.ctx().clone();
-            if let Some(t) = self.textures.get(&ctx, TextureKey::Background) {
+            if let Some(t) = self.textures.get(ui.ctx(), TextureKey::Background) {
                 painter.image(t.id(), at.image_rect(), uv, Color32::WHITE);
             }
             if let (Some(t), Some(r)) = (&self.fg_texture, footprint) {
@@ -84,7 +83,7 @@ impl EditorApp {
             }
         } else if let Some(tid) = self
             .textures
-            .get(&ui.ctx().clone(), TextureKey::Layer(shown_layer))
+            .get(ui.ctx(), TextureKey::Layer(shown_layer))
             .map(TextureHandle::id)
         {
             // A drag frame's preview over the layer's region (opaque): drawn
