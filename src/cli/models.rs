@@ -8,13 +8,18 @@ use anyhow::{bail, Result};
 use clap::Args;
 use relight::infer::backend::{self, BackendChoice};
 use relight::infer::bench::{bench_sizes, time_forward};
+use relight::infer::builtin::INTRINSIC_SIZE;
 use relight::infer::stages::backend_choice;
 use relight::infer::{build_stages, Config, Slot};
+use relight::pipeline::timing::time_first_analysis;
+use relight::pipeline::{Options, Stages};
 
 #[derive(Debug, Args)]
 pub struct ModelsArgs {
     /// Time one forward pass of each loaded model at 256x256 and 512x512
-    /// (and 1024x1024 for the re-shader): median of --repeats passes after a warm-up.
+    /// (and 1024x1024 for the re-shader), and the editor's whole first
+    /// analysis of a 2000x1333 background and its object, step by step:
+    /// medians of --repeats passes after a warm-up.
     #[arg(long)]
     pub bench: bool,
     /// Passes per size for --bench.
@@ -103,12 +108,40 @@ pub fn models_cmd(a: &ModelsArgs, cfg: &Config, flag: Option<BackendChoice>) -> 
             }
         }
     }
+    if a.bench {
+        first_analysis_bench(&setup.stages, a.repeats as usize)?;
+    }
     if failed > 0 {
         bail!(
             "{failed} of {} model slots could not use their configured model (see above)",
             Slot::ALL.len()
         );
     }
+    Ok(())
+}
+
+/// The editor's whole first analysis of a 2000x1333 background and its
+/// object ([`relight::pipeline::timing`]), step by step, with the stages
+/// the slots above run.
+#[allow(clippy::print_stdout)]
+fn first_analysis_bench(stages: &Stages, repeats: usize) -> Result<()> {
+    let opts = Options::default();
+    let t = time_first_analysis(stages, &opts, (2000, 1333), INTRINSIC_SIZE, repeats)?;
+    println!();
+    println!(
+        "first analysis ({}x{} background at {} px, object crop at {} px; median of {repeats}):",
+        t.background.0, t.background.1, opts.light_size, INTRINSIC_SIZE
+    );
+    for s in &t.steps {
+        println!(
+            "  {} {:?} ({}x{}): {:.1} ms",
+            s.part, s.step, s.size.0, s.size.1, s.median_ms
+        );
+    }
+    println!(
+        "  total: {:.1} ms (the first, warm-up pass: {:.1} ms)",
+        t.total_ms, t.first_pass_ms
+    );
     Ok(())
 }
 

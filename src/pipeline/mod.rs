@@ -24,6 +24,7 @@ use crate::shadow::{NoShadow, ShadowLayer, ShadowSettings};
 pub mod analysis;
 pub mod layers;
 pub mod relight;
+pub mod timing;
 
 pub use analysis::{
     analyse_object, analyse_scene, crop_margin, no_progress, object_crop, object_rect, scene_image,
