@@ -229,6 +229,75 @@ fn editor_preview(c: &mut Criterion) {
     g.bench_function("drag preview 1224x816 (1 MP crop)", |b| {
         b.iter(|| black_box(preview(&object, &light, &albedo, None, 1.0, &lut)))
     });
+    // A CPU drag frame as the editor makes it (`--bench-drag`'s "object
+    // filling the frame"): the 1 MP crop at the panes' scale 0.47 over the
+    // display background, with the object's shadow cast on the drag's grid
+    // (128 cells) across the frame; the 2x2 grid's two images, and all four.
+    use eframe::egui::{Color32, ColorImage};
+    use relight::gui::render::{preview_scaled, PreviewInputs, PreviewLayers, RegionBase};
+    use relight::shadow::{cast, Caster, Ground, LightColors, ShadowSettings};
+    let r = object.rect;
+    let (w, h) = (r.x + r.width, r.y + r.height);
+    let base_c = ColorImage::new([w, h], vec![Color32::from_gray(120); w * h]);
+    let base_s = ColorImage::new([w, h], vec![Color32::from_gray(90); w * h]);
+    let base = RegionBase {
+        composite: &base_c,
+        shading: &base_s,
+    };
+    let caster = Caster::new(&object.mask, r).unwrap_or_else(|| panic!("mask selects nothing"));
+    let shadow = cast(
+        &caster,
+        &Ground::assumed(),
+        &light.light(),
+        LightColors::default(),
+        ShadowSettings::default(),
+        (w, h),
+        128,
+    );
+    // As in the editor with the learned layers: RGB shading (a tint), a
+    // coloured light and a refined shading from the re-shader.
+    let mut object = object.clone();
+    object.intrinsic.tint = Some(Rgb::filled(r.width, r.height, [1.05, 1.0, 0.9]));
+    let light = LightEdit {
+        color: [1.1, 0.98, 0.85],
+        ambient_color: [0.9, 1.0, 1.1],
+        ..light
+    };
+    let refined = object.intrinsic.shading.clone();
+    let inputs = PreviewInputs {
+        object: &object,
+        light: &light,
+        harmonized: &albedo,
+        refined: Some(&refined),
+        shading_gain: 1.0,
+    };
+    let grid = PreviewLayers {
+        composite: true,
+        shading: true,
+        lambertian: false,
+        shadow: false,
+    };
+    for (name, want) in [
+        ("composite + shading", grid),
+        ("all four", PreviewLayers::ALL),
+    ] {
+        g.bench_function(
+            format!("drag frame at scale 0.47, 1 MP crop, shadow ({name})"),
+            |b| {
+                b.iter(|| {
+                    black_box(preview_scaled(
+                        r,
+                        0.47,
+                        &inputs,
+                        &base,
+                        shadow.as_ref(),
+                        &lut,
+                        want,
+                    ))
+                })
+            },
+        );
+    }
     g.finish();
 }
 

@@ -607,7 +607,7 @@ pub struct ShadowRow<'a> {
 
 impl ShadowRow<'_> {
     /// The darkening at column `x` (bilinear); `None` where the shadow does not reach.
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn at(&self, x: usize) -> Option<[f32; 3]> {
         if x < self.extent.0 || x >= self.extent.1 {
@@ -615,7 +615,9 @@ impl ShadowRow<'_> {
         }
         let (w, fy) = (self.w, self.fy);
         let gx = ((x - self.x0) as f32 + 0.5) * self.sx - 0.5;
-        let i0f = gx.floor();
+        // `gx > -0.5` (x >= x0): its floor without a libm call (`floorf`
+        // was a tenth of a CPU drag frame).
+        let i0f = if gx < 0.0 { -1.0 } else { (gx as u32) as f32 };
         let fx = gx - i0f;
         let i0 = (i0f.clamp(0.0, (w - 1) as f32)) as usize;
         let i1 = ((i0f + 1.0).clamp(0.0, (w - 1) as f32)) as usize;

@@ -140,6 +140,7 @@ fn a_light_drag_previews_at_pane_scale_and_redraws_at_rest() {
         rect.center() + Vec2::new(-0.3 * rect.width(), -0.2 * rect.height()),
     );
     press_and_move(&mut h, from, to);
+    wait_for_drag_shadow(&mut h);
     let scale = h.state().stats.preview_scale;
     assert!(scale > 0.1 && scale < 0.9, "drag frames at scale {scale}");
     let during = shot(&mut h);
@@ -172,6 +173,71 @@ fn a_light_drag_previews_at_pane_scale_and_redraws_at_rest() {
     assert!(off * 50 <= n, "{off} of {n} pixels far off during the drag");
 }
 
+/// A pane switched to in the middle of a light drag shows the dragged
+/// light at once: the CPU drag frames compute only the images of the panes
+/// on screen (the grid's composite and shading), so the Lambertian pane's
+/// must be computed when it appears, not left at the light before the drag.
+#[test]
+fn a_pane_switched_to_mid_drag_shows_the_dragged_light() {
+    let cfg = EditorConfig {
+        demo_size: (900, 600),
+        display_max: 900,
+        ..config()
+    };
+    let mut h = harness(EditorApp::new(cfg));
+    h.state_mut().edit.reshading = false;
+    settle(&mut h);
+    assert!(h.state().is_ready(), "{:?}", h.state().errors());
+    let lambertian = |h: &mut Harness<'static, EditorApp>| {
+        let pane = h.get_by_label("Lambertian shading pane").rect();
+        crop(&h.render().unwrap(), pane, 1.0)
+    };
+    // The Lambertian pane under the light before the drag, then back to the grid.
+    h.key_press(Key::Num8);
+    settle(&mut h);
+    let before = lambertian(&mut h);
+    h.key_press(Key::Num8);
+    settle(&mut h);
+    assert!(h.query_by_label("Albedo pane").is_some());
+    let rect = h.get_by_label(SPHERE).rect();
+    let (from, to) = (
+        rect.center() + Vec2::new(0.35 * rect.width(), 0.0),
+        rect.center() + Vec2::new(-0.35 * rect.width(), -0.1 * rect.height()),
+    );
+    press_and_move(&mut h, from, to);
+    // (The shadow's landing redraws the preview whatever the panes show.)
+    wait_for_drag_shadow(&mut h);
+    h.key_press(Key::Num8);
+    h.step();
+    h.step();
+    let during = lambertian(&mut h);
+    h.drop_at(to);
+    h.step();
+    settle(&mut h);
+    let rest = lambertian(&mut h);
+    let mean_diff = |x: &image::RgbaImage, y: &image::RgbaImage| {
+        let sum: i64 = x
+            .pixels()
+            .zip(y.pixels())
+            .map(|(p, q)| {
+                (0..3)
+                    .map(|c| i64::from((i32::from(p[c]) - i32::from(q[c])).abs()))
+                    .sum::<i64>()
+            })
+            .sum();
+        sum as f64 / (3 * x.pixels().len()) as f64
+    };
+    let (stale, shown) = (mean_diff(&before, &rest), mean_diff(&during, &rest));
+    assert!(
+        stale > 0.5,
+        "the drag did not change the Lambertian shading ({stale})"
+    );
+    assert!(
+        shown * 4.0 < stale,
+        "mid-drag the pane showed {shown} codes off the dragged light, the old light is {stale} off"
+    );
+}
+
 /// An editor whose live preview runs in the shader (`gui::gpu_preview`), on
 /// a kittest harness with its own wgpu render state, analysed and settled
 /// (Lambertian only: the refined shading would land at its own time).
@@ -193,6 +259,20 @@ fn gpu_harness(cfg: EditorConfig) -> Harness<'static, EditorApp> {
     settle(&mut h);
     assert!(h.state().is_ready(), "{:?}", h.state().errors());
     h
+}
+
+/// Steps a held drag until the shadow cast for its last light has landed
+/// and is shown (drag frames show the previous cast until then).
+fn wait_for_drag_shadow(h: &mut Harness<'static, EditorApp>) {
+    for _ in 0..400 {
+        h.step();
+        if !h.state().shadow_casting() && !h.state().shadow_stale() {
+            h.step();
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    panic!("the drag's shadow never landed");
 }
 
 /// Presses at `from` and moves in four steps to `to`, not released.
@@ -218,16 +298,7 @@ fn hold_light_drag(h: &mut Harness<'static, EditorApp>) -> Pos2 {
         rect.center() + Vec2::new(-0.35 * rect.width(), -0.1 * rect.height()),
     );
     press_and_move(h, from, to);
-    for _ in 0..400 {
-        h.step();
-        if !h.state().shadow_casting() {
-            h.step();
-            if !h.state().shadow_casting() {
-                break;
-            }
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    wait_for_drag_shadow(h);
     assert!(
         h.state().stats.preview_gpu,
         "the drag frame was not drawn by the GPU"

@@ -51,15 +51,16 @@ pub struct PreviewPixels {
     pub rect: Rect,
     /// The composite (object relit, surroundings as they were).
     pub composite: Vec<[u8; 4]>,
-    /// The shading shown (refined when given, else Lambertian), grey.
+    /// The shading shown (refined when given, else Lambertian), grey;
+    /// black outside the object (`a = 0`), where the background's shows.
     pub shading: Vec<[u8; 4]>,
-    /// The Lambertian composite shading, grey.
+    /// The Lambertian composite shading, grey; black outside the object.
     pub lambertian: Vec<[u8; 4]>,
 }
 
 /// One crop pixel of the live preview: the composite (RGBA8), and the grey
 /// codes of the shading shown (refined when given, else Lambertian) and of
-/// the Lambertian composite shading. Shared by the display-resolution
+/// the Lambertian composite shading under the object. Shared by the display-resolution
 /// [`preview`] and the pane-scale [`preview_scaled`], so both show the same
 /// relighting.
 struct Relighter<'a> {
@@ -72,6 +73,8 @@ struct Relighter<'a> {
     shading_gain: f32,
     white: bool,
     lut: &'a SrgbLut,
+    /// What [`Self::at`] computes; the rest comes out black.
+    want: PreviewLayers,
 }
 
 impl<'a> Relighter<'a> {
@@ -82,6 +85,7 @@ impl<'a> Relighter<'a> {
         refined: Option<&'a Plane>,
         shading_gain: f32,
         lut: &'a SrgbLut,
+        want: PreviewLayers,
     ) -> Self {
         Self {
             object,
@@ -92,21 +96,31 @@ impl<'a> Relighter<'a> {
             shading_gain,
             white: light.is_white(),
             lut,
+            want,
         }
     }
 
-    /// `(composite, shading grey, Lambertian grey)` of crop pixel `i`.
-    #[inline]
+    /// `(composite, shading grey, Lambertian grey)` of crop pixel `i`, each
+    /// black when not wanted. Outside the object (`a = 0`) the composite is
+    /// the crop's own pixel and both greys are black: the callers show the
+    /// background's shading there.
+    #[inline(always)]
     fn at(&self, i: usize) -> ([u8; 4], u8, u8) {
-        let (object, l, lut) = (self.object, &self.l, self.lut);
+        let (object, l, lut, want) = (self.object, &self.l, self.lut, self.want);
         let a = object.mask.data[i];
+        if a <= 0.0 {
+            if !want.composite {
+                return ([0, 0, 0, 255], 0, 0);
+            }
+            let p = object.image.data[i];
+            let c = [lut.encode(p[0]), lut.encode(p[1]), lut.encode(p[2]), 255];
+            return (c, 0, 0);
+        }
         let sb = object.intrinsic.shading.data[i];
         let d = object.normals.data[i].dot(l.direction).max(0.0);
         let sl = a * (d + l.ambient) + (1.0 - a) * sb;
         let s = self.refined.map_or(sl, |r| r.data[i]);
-        let px = if a <= 0.0 {
-            object.image.data[i]
-        } else {
+        let composite = if want.composite {
             let t = if self.white {
                 [1.0; 3]
             } else {
@@ -114,19 +128,21 @@ impl<'a> Relighter<'a> {
             };
             let c = composite_tint(a, t, object.intrinsic.tint_at(i));
             let hc = self.harmonized.data[i];
-            [0, 1, 2].map(|k| hc[k] * s * c[k])
-        };
-        let gl = lut.encode(sl * self.shading_gain);
-        let g = if self.refined.is_some() {
-            lut.encode(s * self.shading_gain)
+            let p = [0, 1, 2].map(|k| hc[k] * s * c[k]);
+            [lut.encode(p[0]), lut.encode(p[1]), lut.encode(p[2]), 255]
         } else {
-            gl
+            [0, 0, 0, 255]
         };
-        (
-            [lut.encode(px[0]), lut.encode(px[1]), lut.encode(px[2]), 255],
-            g,
-            gl,
-        )
+        let gl = if want.lambertian || (want.shading && self.refined.is_none()) {
+            lut.encode(sl * self.shading_gain)
+        } else {
+            0
+        };
+        let g = match self.refined {
+            Some(_) if want.shading => lut.encode(s * self.shading_gain),
+            _ => gl,
+        };
+        (composite, g, gl)
     }
 }
 
@@ -149,7 +165,15 @@ pub fn preview(
     let mut composite = vec![[0u8, 0, 0, 255]; n];
     let mut shading = vec![[0u8, 0, 0, 255]; n];
     let mut lamb = vec![[0u8, 0, 0, 255]; n];
-    let px = Relighter::new(object, light, harmonized, refined, shading_gain, lut);
+    let px = Relighter::new(
+        object,
+        light,
+        harmonized,
+        refined,
+        shading_gain,
+        lut,
+        PreviewLayers::ALL,
+    );
     composite
         .par_chunks_mut(w.max(1))
         .zip(shading.par_chunks_mut(w.max(1)))
@@ -171,16 +195,49 @@ pub fn preview(
     }
 }
 
+/// Which of the live preview's region images a pass computes: a drag frame
+/// computes only what the panes on screen show (the 2x2 grid shows the
+/// composite and the shading; the Lambertian and shadow images are for their
+/// own panes), the display-resolution pass every one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PreviewLayers {
+    pub composite: bool,
+    /// The shading shown (refined or Lambertian), also the refined pane's.
+    pub shading: bool,
+    pub lambertian: bool,
+    pub shadow: bool,
+}
+
+impl PreviewLayers {
+    /// Every image.
+    pub const ALL: Self = Self {
+        composite: true,
+        shading: true,
+        lambertian: true,
+        shadow: true,
+    };
+
+    /// Whether `self` computes every image `other` asks for.
+    #[must_use]
+    pub fn covers(self, other: Self) -> bool {
+        (self.composite || !other.composite)
+            && (self.shading || !other.shading)
+            && (self.lambertian || !other.lambertian)
+            && (self.shadow || !other.shadow)
+    }
+}
+
 /// The live preview over a display `region` (the object's crop, and the
-/// object's shadow now and on the last frame), ready to upload.
+/// object's shadow now and on the last frame), ready to upload; an image is
+/// `None` when the pass was not asked for it ([`PreviewLayers`]).
 pub struct RegionImages {
     pub region: Rect,
-    pub composite: ColorImage,
+    pub composite: Option<ColorImage>,
     /// The shading shown (refined or Lambertian) with the shadow.
-    pub shading: ColorImage,
-    pub lambertian: ColorImage,
+    pub shading: Option<ColorImage>,
+    pub lambertian: Option<ColorImage>,
     /// The shadow's multiplier on the background's shading, grey (white: none).
-    pub shadow: ColorImage,
+    pub shadow: Option<ColorImage>,
 }
 
 /// Display background images the region is drawn over.
@@ -191,39 +248,99 @@ pub struct RegionBase<'a> {
     pub shading: &'a ColorImage,
 }
 
-/// The four [`RegionImages`] of `size` pixels over `region`, filled row by
-/// row in parallel by `row(index, [composite, shading, lambertian,
-/// shadow])`; the first three start black, the shadow white (no shadow).
-fn fill_region(
-    region: Rect,
-    size: [usize; 2],
-    row: impl Fn(usize, [&mut [Color32]; 4]) + Sync,
-) -> RegionImages {
-    let (w, n) = (size[0].max(1), size[0] * size[1]);
-    let mut comp = vec![Color32::BLACK; n];
-    let mut shading = vec![Color32::BLACK; n];
-    let mut lamb = vec![Color32::BLACK; n];
-    let mut shad = vec![Color32::WHITE; n];
-    comp.par_chunks_mut(w)
-        .zip(shading.par_chunks_mut(w))
-        .zip(lamb.par_chunks_mut(w))
-        .zip(shad.par_chunks_mut(w))
-        .enumerate()
-        .for_each(|(y, (((c, s), l), h))| row(y, [c, s, l, h]));
-    RegionImages {
-        region,
-        composite: ColorImage::new(size, comp),
-        shading: ColorImage::new(size, shading),
-        lambertian: ColorImage::new(size, lamb),
-        shadow: ColorImage::new(size, shad),
+/// One output row of the region images a pass computes (`None`: not asked for).
+struct Row<'a> {
+    composite: Option<&'a mut [Color32]>,
+    shading: Option<&'a mut [Color32]>,
+    lambertian: Option<&'a mut [Color32]>,
+    shadow: Option<&'a mut [Color32]>,
+}
+
+impl Row<'_> {
+    /// The background's row as it is: its composite `c`, and its shading
+    /// `s` in both shading images.
+    fn copy_base(&mut self, c: &[Color32], s: &[Color32]) {
+        if let Some(row) = self.composite.as_deref_mut() {
+            row.copy_from_slice(c);
+        }
+        for row in [self.shading.as_deref_mut(), self.lambertian.as_deref_mut()]
+            .into_iter()
+            .flatten()
+        {
+            row.copy_from_slice(s);
+        }
+    }
+
+    /// Pixel `r` of the background as it is (see [`Self::copy_base`]).
+    #[inline]
+    fn set_base(&mut self, r: usize, c: Color32, s: Color32) {
+        if let Some(row) = self.composite.as_deref_mut() {
+            row[r] = c;
+        }
+        for row in [self.shading.as_deref_mut(), self.lambertian.as_deref_mut()]
+            .into_iter()
+            .flatten()
+        {
+            row[r] = s;
+        }
     }
 }
 
-/// Builds the [`RegionImages`]: inside the crop the preview's pixels (its
-/// shading only under the object, the background's layer around it),
-/// elsewhere the background's, and the `shadow` darkening the background's
-/// share `(1 - a)` of every pixel it reaches (display values decoded,
-/// multiplied and re-encoded, as the export does in linear light).
+/// The `h` rows of `width` pixels of an image, or `h` times `None` when
+/// it is not computed.
+fn split_rows(v: &mut Option<Vec<Color32>>, width: usize, h: usize) -> Vec<Option<&mut [Color32]>> {
+    match v {
+        Some(v) => v.chunks_mut(width).map(Some).collect(),
+        None => (0..h).map(|_| None).collect(),
+    }
+}
+
+/// The wanted [`RegionImages`] of `size` pixels over `region`, filled row
+/// by row in parallel by `row(index, row)`; the composite and shading
+/// images start black, the shadow white (no shadow).
+fn fill_region(
+    region: Rect,
+    size: [usize; 2],
+    want: PreviewLayers,
+    row: impl Fn(usize, Row<'_>) + Sync,
+) -> RegionImages {
+    let (w, n) = (size[0].max(1), size[0] * size[1]);
+    let image = |wanted: bool, fill: Color32| wanted.then(|| vec![fill; n]);
+    let mut comp = image(want.composite, Color32::BLACK);
+    let mut shading = image(want.shading, Color32::BLACK);
+    let mut lamb = image(want.lambertian, Color32::BLACK);
+    let mut shad = image(want.shadow, Color32::WHITE);
+    let h = size[1];
+    let rows: Vec<Row<'_>> = split_rows(&mut comp, w, h)
+        .into_iter()
+        .zip(split_rows(&mut shading, w, h))
+        .zip(split_rows(&mut lamb, w, h))
+        .zip(split_rows(&mut shad, w, h))
+        .map(|(((composite, shading), lambertian), shadow)| Row {
+            composite,
+            shading,
+            lambertian,
+            shadow,
+        })
+        .collect();
+    rows.into_par_iter()
+        .enumerate()
+        .for_each(|(y, r)| row(y, r));
+    let image = |v: Option<Vec<Color32>>| v.map(|v| ColorImage::new(size, v));
+    RegionImages {
+        region,
+        composite: image(comp),
+        shading: image(shading),
+        lambertian: image(lamb),
+        shadow: image(shad),
+    }
+}
+
+/// Builds every [`RegionImages`] image: inside the crop the preview's
+/// pixels (its shading only under the object, the background's layer
+/// around it), elsewhere the background's, and the `shadow` darkening the
+/// background's share `(1 - a)` of every pixel it reaches (display values
+/// decoded, multiplied and re-encoded, as the export does in linear light).
 #[must_use]
 pub fn preview_region(
     region: Rect,
@@ -248,7 +365,8 @@ pub fn preview_region(
     fill_region(
         region,
         [region.width, region.height],
-        |ry, [crow, srow, lrow, hrow]| {
+        PreviewLayers::ALL,
+        |ry, mut out| {
             let y = region.y + ry;
             // The background as it is ...
             let row = y * bw + region.x..y * bw + region.x + region.width;
@@ -256,18 +374,22 @@ pub fn preview_region(
                 base.composite.pixels.get(row.clone()),
                 base.shading.pixels.get(row),
             ) {
-                crow.copy_from_slice(c);
-                srow.copy_from_slice(s);
-                lrow.copy_from_slice(s);
+                out.copy_base(c, s);
             }
             // ... the relit crop over it (its shading only under the object) ...
             if let Some((x0, x1)) = span(crop, y) {
                 for x in x0..x1 {
                     let (i, r) = ((y - crop.y) * crop.width + (x - crop.x), x - region.x);
-                    crow[r] = rgb(px.composite[i]);
+                    if let Some(row) = out.composite.as_deref_mut() {
+                        row[r] = rgb(px.composite[i]);
+                    }
                     if mask.data[i] > 0.0 {
-                        srow[r] = rgb(px.shading[i]);
-                        lrow[r] = rgb(px.lambertian[i]);
+                        if let Some(row) = out.shading.as_deref_mut() {
+                            row[r] = rgb(px.shading[i]);
+                        }
+                        if let Some(row) = out.lambertian.as_deref_mut() {
+                            row[r] = rgb(px.lambertian[i]);
+                        }
                     }
                 }
             }
@@ -280,31 +402,37 @@ pub fn preview_region(
                 } else {
                     0.0
                 };
-                let r = x - region.x;
-                let px = [&mut crow[r], &mut srow[r], &mut lrow[r], &mut hrow[r]];
-                darken(px, d, a, &decode, lut);
+                darken(&mut out, x - region.x, d, a, &decode, lut);
             });
         },
     )
 }
 
 /// Applies the shadow's darkening `d` to the background's share `1 - a`
-/// of one pixel of the four region images (composite, shading shown,
-/// Lambertian, shadow), decoding and re-encoding the display codes as the
-/// export does in linear light.
-#[inline]
-fn darken(px: [&mut Color32; 4], d: [f32; 3], a: f32, decode: &[f32], lut: &SrgbLut) {
+/// of pixel `r` of the row's images (composite, shading shown, Lambertian,
+/// shadow), decoding and re-encoding the display codes as the export does
+/// in linear light.
+#[inline(always)]
+fn darken(out: &mut Row<'_>, r: usize, d: [f32; 3], a: f32, decode: &[f32], lut: &SrgbLut) {
     if a >= 1.0 {
         return;
     }
-    let [c, s, l, h] = px;
     let scale = |v: u8, k: f32| lut.encode(decode[v as usize] * k);
     let f = d.map(|v| 1.0 - (1.0 - a) * v);
     let fl = crate::color::luminance(f);
-    *c = Color32::from_rgb(scale(c.r(), f[0]), scale(c.g(), f[1]), scale(c.b(), f[2]));
-    *s = Color32::from_gray(scale(s.r(), fl));
-    *l = Color32::from_gray(scale(l.r(), fl));
-    *h = Color32::from_gray(lut.encode(fl));
+    if let Some(row) = out.composite.as_deref_mut() {
+        let c = row[r];
+        row[r] = Color32::from_rgb(scale(c.r(), f[0]), scale(c.g(), f[1]), scale(c.b(), f[2]));
+    }
+    for row in [out.shading.as_deref_mut(), out.lambertian.as_deref_mut()]
+        .into_iter()
+        .flatten()
+    {
+        row[r] = Color32::from_gray(scale(row[r].r(), fl));
+    }
+    if let Some(row) = out.shadow.as_deref_mut() {
+        row[r] = Color32::from_gray(lut.encode(fl));
+    }
 }
 
 /// What the pane-scale preview relights: the placed object's analysis, the
@@ -333,6 +461,7 @@ pub fn preview_scaled(
     base: &RegionBase<'_>,
     shadow: Option<&ShadowLayer>,
     lut: &SrgbLut,
+    want: PreviewLayers,
 ) -> RegionImages {
     let decode = crate::color::Transfer::Srgb.lut_u8();
     let scale = if scale.is_finite() {
@@ -346,12 +475,20 @@ pub fn preview_scaled(
         region.width as f32 / ow as f32,
         region.height as f32 / oh as f32,
     );
-    // The display column of each output column (nearest sample).
-    let cols: Vec<usize> = (0..ow)
-        .map(|o| region.x + (((o as f32 + 0.5) * sx) as usize).min(region.width.saturating_sub(1)))
-        .collect();
     let object = inputs.object;
     let crop = object.rect;
+    // The display column of each output column (nearest sample), and its
+    // column in the crop when it has one.
+    let cols: Vec<(usize, Option<usize>)> = (0..ow)
+        .map(|o| {
+            let x =
+                region.x + (((o as f32 + 0.5) * sx) as usize).min(region.width.saturating_sub(1));
+            (
+                x,
+                (x >= crop.x && x < crop.x + crop.width).then(|| x - crop.x),
+            )
+        })
+        .collect();
     let relight = Relighter::new(
         object,
         inputs.light,
@@ -359,34 +496,39 @@ pub fn preview_scaled(
         inputs.refined,
         inputs.shading_gain,
         lut,
+        want,
     );
     let bw = base.composite.width();
-    fill_region(region, [ow, oh], |oy, [crow, srow, lrow, hrow]| {
+    fill_region(region, [ow, oh], want, |oy, mut out| {
         let y = region.y + (((oy as f32 + 0.5) * sy) as usize).min(region.height.saturating_sub(1));
-        let in_crop_row = y >= crop.y && y < crop.y + crop.height;
+        // The crop's row, when this row crosses it.
+        let crop_row = (y >= crop.y && y < crop.y + crop.height).then(|| (y - crop.y) * crop.width);
         let shadow_row = shadow.and_then(|sh| sh.row(y));
-        for (o, &x) in cols.iter().enumerate() {
+        for (o, &(x, cx)) in cols.iter().enumerate() {
             let j = y * bw + x;
             if let (Some(&c), Some(&s)) = (base.composite.pixels.get(j), base.shading.pixels.get(j))
             {
-                crow[o] = c;
-                srow[o] = s;
-                lrow[o] = s;
+                out.set_base(o, c, s);
             }
             let mut a = 0.0;
-            if in_crop_row && x >= crop.x && x < crop.x + crop.width {
-                let i = (y - crop.y) * crop.width + (x - crop.x);
+            if let (Some(row0), Some(cx)) = (crop_row, cx) {
+                let i = row0 + cx;
                 let (c, g, gl) = relight.at(i);
-                crow[o] = Color32::from_rgb(c[0], c[1], c[2]);
+                if let Some(row) = out.composite.as_deref_mut() {
+                    row[o] = Color32::from_rgb(c[0], c[1], c[2]);
+                }
                 a = object.mask.data[i];
                 if a > 0.0 {
-                    srow[o] = Color32::from_gray(g);
-                    lrow[o] = Color32::from_gray(gl);
+                    if let Some(row) = out.shading.as_deref_mut() {
+                        row[o] = Color32::from_gray(g);
+                    }
+                    if let Some(row) = out.lambertian.as_deref_mut() {
+                        row[o] = Color32::from_gray(gl);
+                    }
                 }
             }
             if let Some(d) = shadow_row.as_ref().and_then(|r| r.at(x)) {
-                let px = [&mut crow[o], &mut srow[o], &mut lrow[o], &mut hrow[o]];
-                darken(px, d, a, &decode, lut);
+                darken(&mut out, o, d, a, &decode, lut);
             }
         }
     })
@@ -502,11 +644,13 @@ mod tests {
             refined: None,
             shading_gain: 1.0,
         };
-        let same = preview_scaled(region, 1.0, &inputs, &base, None, &lut);
+        let all = PreviewLayers::ALL;
+        let same = preview_scaled(region, 1.0, &inputs, &base, None, &lut, all);
         assert!(same.composite == full.composite);
         assert!(same.shading == full.shading && same.lambertian == full.lambertian);
-        let half = preview_scaled(region, 0.5, &inputs, &base, None, &lut);
-        let [ow, oh] = half.composite.size;
+        let half = preview_scaled(region, 0.5, &inputs, &base, None, &lut, all);
+        let (half, full) = (half.composite.unwrap(), full.composite.unwrap());
+        let [ow, oh] = half.size;
         assert_eq!(
             [ow, oh],
             [region.width.div_ceil(2), region.height.div_ceil(2)]
@@ -519,10 +663,82 @@ mod tests {
             for ox in 0..ow {
                 let x = ((ox as f32 + 0.5) * sx) as usize;
                 let y = ((oy as f32 + 0.5) * sy) as usize;
-                let want = full.composite.pixels[y * region.width + x];
-                assert_eq!(half.composite.pixels[oy * ow + ox], want, "{ox},{oy}");
+                let want = full.pixels[y * region.width + x];
+                assert_eq!(half.pixels[oy * ow + ox], want, "{ox},{oy}");
             }
         }
+    }
+
+    /// A pass asked for some images gives exactly those the full pass
+    /// gives, shadow included, and none of the others.
+    #[test]
+    fn a_pass_computes_only_the_images_asked_for() {
+        use crate::shadow::{cast, Caster, Ground, LightColors, ShadowSettings};
+        let object = small_object();
+        let light = LightEdit {
+            color: [1.0, 0.9, 0.7],
+            ..LightEdit::from_light(&crate::light::Light::new(
+                Vec3::new(-0.6, 0.5, 0.6),
+                0.9,
+                0.2,
+            ))
+        };
+        let r = object.rect;
+        let (bw, bh) = (r.x + r.width + 40, r.y + r.height + 30);
+        let base_c = ColorImage::new([bw, bh], vec![Color32::from_gray(140); bw * bh]);
+        let base_s = ColorImage::new([bw, bh], vec![Color32::from_gray(100); bw * bh]);
+        let base = RegionBase {
+            composite: &base_c,
+            shading: &base_s,
+        };
+        let caster = Caster::new(&object.mask, r).expect("the mask selects pixels");
+        let shadow = cast(
+            &caster,
+            &Ground::assumed(),
+            &light.light(),
+            LightColors::default(),
+            ShadowSettings::default(),
+            (bw, bh),
+            64,
+        )
+        .expect("the light casts a shadow");
+        let region = Rect {
+            x: 0,
+            y: 0,
+            width: bw,
+            height: bh,
+        };
+        let inputs = PreviewInputs {
+            object: &object,
+            light: &light,
+            harmonized: &object.intrinsic.albedo,
+            refined: None,
+            shading_gain: 1.0,
+        };
+        let lut = SrgbLut::default();
+        let all = preview_scaled(
+            region,
+            0.6,
+            &inputs,
+            &base,
+            Some(&shadow),
+            &lut,
+            PreviewLayers::ALL,
+        );
+        let grid = PreviewLayers {
+            composite: true,
+            shading: true,
+            lambertian: false,
+            shadow: false,
+        };
+        let some = preview_scaled(region, 0.6, &inputs, &base, Some(&shadow), &lut, grid);
+        assert!(some.composite.is_some() && some.composite == all.composite);
+        assert!(some.shading.is_some() && some.shading == all.shading);
+        assert!(some.lambertian.is_none() && some.shadow.is_none());
+        // The shadow darkened something (the comparison above is not vacuous).
+        let shadow_img = all.shadow.expect("asked for");
+        assert!(shadow_img.pixels.iter().any(|p| p.r() < 250));
+        assert!(PreviewLayers::ALL.covers(grid) && !grid.covers(PreviewLayers::ALL));
     }
 
     #[test]

@@ -37,7 +37,7 @@ use super::history::History;
 use super::jobs::{JobKind, JobOutput, Jobs, LoadIntent};
 use super::panes::{grid_rects, rgb_image, Layer, Placement2d, View};
 use super::project::{absolute, Project, RecentEntry, RecentFiles, RecentKind, PROJECT_VERSION};
-use super::render::{self, SrgbLut};
+use super::render::{self, PreviewLayers, SrgbLut};
 use super::session::{
     self, display_placement, ExportRequest, ExportTarget, ObjectSource, Placed, SceneData, Source,
 };
@@ -285,10 +285,14 @@ pub struct EditorApp {
     /// the frame the panes draw over `overlay_region` instead of `overlays`.
     gpu_target: Option<GpuTarget>,
     gpu_frame: Option<Arc<GpuFrame>>,
-    /// The GPU preview's shadow, cast on the thread pool, and whether the
-    /// GPU frame shows an older light's cast (drawn again when it lands).
+    /// The drag frames' shadow (GPU and CPU preview alike), cast on the
+    /// thread pool, and whether the frame shown has an older light's cast
+    /// (drawn again when it lands).
     shadow_cast: preview::ShadowCast,
-    gpu_shadow_stale: bool,
+    shadow_stale: bool,
+    /// The images the pane-scale preview in `overlays` holds (the layers of
+    /// the panes on screen when it was computed).
+    overlay_layers: PreviewLayers,
     /// The display-resolution preview computing off the UI thread, for this edit.
     display_pass: Option<(ShownKey, std::sync::mpsc::Receiver<preview::PreviewOut>)>,
     /// The last placement's first CPU preview pass, made by its analysis job.
@@ -390,7 +394,8 @@ impl EditorApp {
             gpu_target: None,
             gpu_frame: None,
             shadow_cast: preview::ShadowCast::default(),
-            gpu_shadow_stale: false,
+            shadow_stale: false,
+            overlay_layers: PreviewLayers::ALL,
             display_pass: None,
             first_preview: None,
             dirty: None,
@@ -416,14 +421,21 @@ impl EditorApp {
             || (self.shown.is_some() && !self.shown_full)
             || self.display_pass.is_some()
             || self.shadow_casting()
-            || self.gpu_shadow_stale
+            || self.shadow_stale
     }
 
-    /// Whether the GPU preview's shadow for a newer light is being cast
+    /// Whether the drag frames' shadow for a newer light is being cast
     /// (the panes show the last one until it lands).
     #[must_use]
     pub fn shadow_casting(&self) -> bool {
         self.shadow_cast.casting()
+    }
+
+    /// Whether the preview shown has an older light's shadow (it is drawn
+    /// again when the newer cast lands).
+    #[must_use]
+    pub fn shadow_stale(&self) -> bool {
+        self.shadow_stale
     }
 
     /// Whether the shown analysis is the working-size one and its

@@ -101,7 +101,7 @@ impl EditorApp {
         // happens (an unread one would keep the editor busy).
         self.shadow_cast.poll(self.placed.as_ref().map(|p| p.id));
         let Some(job) = self.preview_job() else {
-            self.gpu_shadow_stale = false;
+            self.shadow_stale = false;
             return;
         };
         let key = job.key;
@@ -121,7 +121,7 @@ impl EditorApp {
                             self.show_display_pass(out);
                         }
                         self.shown = Some(key);
-                        self.gpu_shadow_stale = false;
+                        self.shadow_stale = false;
                         return;
                     }
                 }
@@ -131,8 +131,12 @@ impl EditorApp {
         }
         // The GPU frame showed an older light's shadow and the cast for this
         // one has landed: draw again.
-        let shadow_landed = self.gpu_shadow_stale && !self.shadow_cast.casting();
-        if self.shown == Some(key) && !shadow_landed {
+        let shadow_landed = self.shadow_stale && !self.shadow_cast.casting();
+        // A pane switched to a layer the last pane-scale pass left out.
+        let want = self.preview_layers();
+        let covered =
+            self.shown_full || self.gpu_target.is_some() || self.overlay_layers.covers(want);
+        if self.shown == Some(key) && !shadow_landed && covered {
             if !self.shown_full && !live && self.display_pass.is_none() {
                 self.spawn_display_pass(job);
             }
@@ -143,7 +147,7 @@ impl EditorApp {
             // The panes draw the region in a shader; this frame only hands
             // the inputs over, with the newest shadow cast off this thread
             // (until the one for this light lands, the last one cast).
-            let (shadow, fresh) = self.gpu_shadow(&job);
+            let (shadow, fresh) = self.drag_shadow(&job);
             let frame = job.gpu_frame(shadow, target);
             self.overlays.clear();
             self.overlay_region = Some(frame.region);
@@ -158,7 +162,7 @@ impl EditorApp {
             }
             self.stats.preview_gpu = true;
             // Drawn again when the shadow for this light lands.
-            self.gpu_shadow_stale = !fresh;
+            self.shadow_stale = !fresh;
             self.shown_update(key, t0, has_refined);
             return;
         }
@@ -181,10 +185,15 @@ impl EditorApp {
                 }
                 return;
             }
-            None => match &self.preview_pool {
-                Some(pool) => pool.install(|| job.run(scale, &self.lut)),
-                None => job.run(scale, &self.lut),
-            },
+            None => {
+                let (shadow, fresh) = self.drag_shadow(&job);
+                self.shadow_stale = !fresh;
+                let pass = || job.run_with(scale, &self.lut, want, shadow.as_deref());
+                match &self.preview_pool {
+                    Some(pool) => pool.install(pass),
+                    None => pass(),
+                }
+            }
         };
         let has_refined = out.has_refined;
         if scale < 1.0 {
@@ -215,11 +224,13 @@ impl EditorApp {
         }
     }
 
-    /// The shadow the GPU panes draw for `job`, and whether it is the one
-    /// for its light: casts run on the thread pool, one at a time, for the
-    /// newest light; until it lands, the last cast for the same object (the
-    /// first for an object is cast here).
-    fn gpu_shadow(&mut self, job: &PreviewJob) -> (Option<Arc<ShadowLayer>>, bool) {
+    /// The shadow a drag frame draws for `job` (GPU panes and the CPU's
+    /// pane-scale pass alike), and whether it is the one for its light:
+    /// casts run on the thread pool, one at a time, for the newest light;
+    /// until it lands, the last cast for the same object (the first for an
+    /// object is cast here). On the UI thread the cast was 2-6 ms of a CPU
+    /// drag frame's 10-15 (`--bench-drag`, 2026-12-22).
+    fn drag_shadow(&mut self, job: &PreviewJob) -> (Option<Arc<ShadowLayer>>, bool) {
         let Some(geometry) = job.shadow.clone() else {
             self.shadow_cast = ShadowCast::default();
             return (None, true);
@@ -265,6 +276,28 @@ impl EditorApp {
         (cast.ready.as_ref().and_then(|(_, s)| s.clone()), false)
     }
 
+    /// The preview images the panes on screen show: the composite and the
+    /// shading in the 2x2 grid, a maximised pane's own (the refined pane
+    /// shows the shading image).
+    pub(super) fn preview_layers(&self) -> PreviewLayers {
+        let none = PreviewLayers {
+            composite: false,
+            shading: false,
+            lambertian: false,
+            shadow: false,
+        };
+        let panes: &[Layer] = match &self.maximised {
+            Some(l) => std::slice::from_ref(l),
+            None => &Layer::GRID,
+        };
+        panes.iter().fold(none, |w, l| PreviewLayers {
+            composite: w.composite || *l == Layer::Composite,
+            shading: w.shading || matches!(l, Layer::Shading | Layer::Refined),
+            lambertian: w.lambertian || *l == Layer::Lambertian,
+            shadow: w.shadow || *l == Layer::Shadow,
+        })
+    }
+
     /// The scale of the CPU preview's pass: the panes' (1 when they show
     /// the display resolution or nearly).
     pub(super) fn cpu_preview_scale(&self) -> f32 {
@@ -297,11 +330,13 @@ impl EditorApp {
     /// Shows a pane-scale preview over the layer textures (the overlays).
     fn show_pane_pass(&mut self, ctx: &egui::Context, out: PreviewOut) {
         let opts = texture_options();
-        if !out.has_refined {
-            self.overlays.remove(&Layer::Refined);
-        }
         let region = out.images.region;
-        for (layer, img) in out.layers() {
+        self.overlay_layers = out.want;
+        let layers = out.layers();
+        // An overlay this pass did not compute would show an older edit.
+        self.overlays
+            .retain(|l, _| layers.iter().any(|(have, _)| have == l));
+        for (layer, img) in layers {
             match self.overlays.get_mut(&layer) {
                 Some(t) => t.set(img, opts),
                 None => {
@@ -464,23 +499,30 @@ pub(super) struct PreviewOut {
     /// The scale the images were computed at (1: display resolution).
     scale: f32,
     images: render::RegionImages,
+    /// The images computed (every one at display resolution).
+    want: PreviewLayers,
     shadow: Option<Rect>,
     has_refined: bool,
 }
 
 impl PreviewOut {
-    /// The layers the light changes, with their images.
+    /// The layers the light changes that this pass computed, with their images.
     fn layers(self) -> Vec<(Layer, egui::ColorImage)> {
         let i = self.images;
-        let mut v = vec![
+        let mut v: Vec<_> = [
             (Layer::Composite, i.composite),
             (Layer::Lambertian, i.lambertian),
             (Layer::Shadow, i.shadow),
-        ];
-        if self.has_refined {
-            v.push((Layer::Refined, i.shading.clone()));
+        ]
+        .into_iter()
+        .filter_map(|(l, img)| Some((l, img?)))
+        .collect();
+        if let Some(shading) = i.shading {
+            if self.has_refined {
+                v.push((Layer::Refined, shading.clone()));
+            }
+            v.push((Layer::Shading, shading));
         }
-        v.push((Layer::Shading, i.shading));
         v
     }
 }
@@ -550,17 +592,30 @@ impl PreviewJob {
         }
     }
 
-    /// The preview at `scale` output pixels per display pixel (1: display
-    /// resolution), over the crop, the shadow now and the shadow shown.
+    /// Every preview image at `scale` output pixels per display pixel (1:
+    /// display resolution), over the crop, the shadow cast here for this
+    /// light and the shadow shown.
     fn run(&self, scale: f32, lut: &SrgbLut) -> PreviewOut {
+        let shadow = self.cast_shadow(scale);
+        self.run_with(scale, lut, PreviewLayers::ALL, shadow.as_ref())
+    }
+
+    /// The `want`ed preview images at `scale` (every one at display
+    /// resolution) with a given `shadow` cast.
+    fn run_with(
+        &self,
+        scale: f32,
+        lut: &SrgbLut,
+        want: PreviewLayers,
+        shadow: Option<&ShadowLayer>,
+    ) -> PreviewOut {
         let light = self.key.light;
         let harmonized = self
             .albedo
             .as_ref()
             .map_or(&self.analysis.intrinsic.albedo, |a| &a.harmonized);
         let refined = self.refined.as_deref();
-        let shadow = self.cast_shadow(scale);
-        let region = self.region(shadow.as_ref());
+        let region = self.region(shadow);
         let base = render::RegionBase {
             composite: &self.base_composite,
             shading: &self.base_shading,
@@ -573,7 +628,7 @@ impl PreviewJob {
                 refined,
                 shading_gain: self.shading_gain,
             };
-            render::preview_scaled(region, scale, &inputs, &base, shadow.as_ref(), lut)
+            render::preview_scaled(region, scale, &inputs, &base, shadow, lut, want)
         } else {
             let px = render::preview(
                 &self.analysis,
@@ -583,18 +638,17 @@ impl PreviewJob {
                 self.shading_gain,
                 lut,
             );
-            render::preview_region(
-                region,
-                &px,
-                &self.analysis.mask,
-                &base,
-                shadow.as_ref(),
-                lut,
-            )
+            render::preview_region(region, &px, &self.analysis.mask, &base, shadow, lut)
+        };
+        let want = if scale < 1.0 {
+            want
+        } else {
+            PreviewLayers::ALL
         };
         PreviewOut {
             scale,
             images,
+            want,
             shadow: shadow.map(|s| s.extent),
             has_refined: refined.is_some(),
         }
