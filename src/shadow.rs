@@ -605,22 +605,31 @@ pub struct ShadowRow<'a> {
     d: [&'a [[f32; 3]]; 2],
 }
 
+/// A composite column's two grid columns and horizontal weight in a
+/// [`ShadowLayer`]: the same for every row, so a pass over many rows finds
+/// them once ([`ShadowLayer::column`], [`ShadowRow::at_column`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadowColumn {
+    i0: usize,
+    i1: usize,
+    fx: f32,
+}
+
 impl ShadowRow<'_> {
     /// The darkening at column `x` (bilinear); `None` where the shadow does not reach.
     #[inline(always)]
     #[must_use]
     pub fn at(&self, x: usize) -> Option<[f32; 3]> {
-        if x < self.extent.0 || x >= self.extent.1 {
-            return None;
-        }
-        let (w, fy) = (self.w, self.fy);
-        let gx = ((x - self.x0) as f32 + 0.5) * self.sx - 0.5;
-        // `gx > -0.5` (x >= x0): its floor without a libm call (`floorf`
-        // was a tenth of a CPU drag frame).
-        let i0f = if gx < 0.0 { -1.0 } else { (gx as u32) as f32 };
-        let fx = gx - i0f;
-        let i0 = (i0f.clamp(0.0, (w - 1) as f32)) as usize;
-        let i1 = ((i0f + 1.0).clamp(0.0, (w - 1) as f32)) as usize;
+        self.at_column(column(x, self.x0, self.extent, self.w, self.sx)?)
+    }
+
+    /// The darkening at a column found by [`ShadowLayer::column`] (bilinear);
+    /// `None` where the shadow does not reach.
+    #[inline(always)]
+    #[must_use]
+    pub fn at_column(&self, c: ShadowColumn) -> Option<[f32; 3]> {
+        let ShadowColumn { i0, i1, fx } = c;
+        let fy = self.fy;
         let [m0, m1] = self.m;
         let [d0, d1] = self.d;
         let taps = [
@@ -643,12 +652,44 @@ impl ShadowRow<'_> {
     }
 }
 
+/// Composite column `x`'s [`ShadowColumn`] in a grid of `w` columns,
+/// `sx` cells per pixel from column `x0`; `None` outside `extent`.
+#[inline(always)]
+fn column(x: usize, x0: usize, extent: (usize, usize), w: usize, sx: f32) -> Option<ShadowColumn> {
+    if x < extent.0 || x >= extent.1 {
+        return None;
+    }
+    let gx = ((x - x0) as f32 + 0.5) * sx - 0.5;
+    // `gx > -0.5` (x >= x0): its floor without a libm call (`floorf` was a
+    // tenth of a CPU drag frame).
+    let i0f = if gx < 0.0 { -1.0 } else { (gx as u32) as f32 };
+    Some(ShadowColumn {
+        i0: (i0f.clamp(0.0, (w - 1) as f32)) as usize,
+        i1: ((i0f + 1.0).clamp(0.0, (w - 1) as f32)) as usize,
+        fx: gx - i0f,
+    })
+}
+
 impl ShadowLayer {
     /// Grid cells per composite pixel (x, y).
     fn grid_scale(&self) -> (f32, f32) {
         (
             self.matte.width as f32 / self.rect.width.max(1) as f32,
             self.matte.height as f32 / self.rect.height.max(1) as f32,
+        )
+    }
+
+    /// Composite column `x`'s grid columns, for [`ShadowRow::at_column`] in
+    /// any row; `None` where the shadow's extent does not reach the column.
+    #[must_use]
+    pub fn column(&self, x: usize) -> Option<ShadowColumn> {
+        let e = self.extent;
+        column(
+            x,
+            self.rect.x,
+            (e.x, e.x + e.width),
+            self.matte.width,
+            self.grid_scale().0,
         )
     }
 

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use crate::buffer::{Plane, Rect, Rgb};
 use crate::pipeline::ObjectAnalysis;
 use crate::shading::composite_tint;
-use crate::shadow::ShadowLayer;
+use crate::shadow::{ShadowColumn, ShadowLayer};
 
 use super::edit::LightEdit;
 
@@ -336,9 +336,9 @@ fn fill_region(
     }
 }
 
-/// Builds every [`RegionImages`] image: inside the crop the preview's
-/// pixels (its shading only under the object, the background's layer
-/// around it), elsewhere the background's, and the `shadow` darkening the
+/// Builds every [`RegionImages`] image: under the object the preview's
+/// pixels, everywhere else the background's (the crop's pixels outside the
+/// object are the background's own: DESIGN §4's invariant), and the `shadow` darkening the
 /// background's share `(1 - a)` of every pixel it reaches (display values
 /// decoded, multiplied and re-encoded, as the export does in linear light).
 #[must_use]
@@ -376,14 +376,15 @@ pub fn preview_region(
             ) {
                 out.copy_base(c, s);
             }
-            // ... the relit crop over it (its shading only under the object) ...
+            // ... the relit object over it (outside the object, a = 0, the
+            // background stays as it is) ...
             if let Some((x0, x1)) = span(crop, y) {
                 for x in x0..x1 {
                     let (i, r) = ((y - crop.y) * crop.width + (x - crop.x), x - region.x);
-                    if let Some(row) = out.composite.as_deref_mut() {
-                        row[r] = rgb(px.composite[i]);
-                    }
                     if mask.data[i] > 0.0 {
+                        if let Some(row) = out.composite.as_deref_mut() {
+                            row[r] = rgb(px.composite[i]);
+                        }
                         if let Some(row) = out.shading.as_deref_mut() {
                             row[r] = rgb(px.shading[i]);
                         }
@@ -477,16 +478,14 @@ pub fn preview_scaled(
     );
     let object = inputs.object;
     let crop = object.rect;
-    // The display column of each output column (nearest sample), and its
-    // column in the crop when it has one.
-    let cols: Vec<(usize, Option<usize>)> = (0..ow)
+    // The display column of each output column (nearest sample), its
+    // column in the crop and its shadow grid columns when it has them.
+    let cols: Vec<(usize, Option<usize>, Option<ShadowColumn>)> = (0..ow)
         .map(|o| {
             let x =
                 region.x + (((o as f32 + 0.5) * sx) as usize).min(region.width.saturating_sub(1));
-            (
-                x,
-                (x >= crop.x && x < crop.x + crop.width).then(|| x - crop.x),
-            )
+            let in_crop = (x >= crop.x && x < crop.x + crop.width).then(|| x - crop.x);
+            (x, in_crop, shadow.and_then(|sh| sh.column(x)))
         })
         .collect();
     let relight = Relighter::new(
@@ -504,7 +503,7 @@ pub fn preview_scaled(
         // The crop's row, when this row crosses it.
         let crop_row = (y >= crop.y && y < crop.y + crop.height).then(|| (y - crop.y) * crop.width);
         let shadow_row = shadow.and_then(|sh| sh.row(y));
-        for (o, &(x, cx)) in cols.iter().enumerate() {
+        for (o, &(x, cx, sc)) in cols.iter().enumerate() {
             let j = y * bw + x;
             if let (Some(&c), Some(&s)) = (base.composite.pixels.get(j), base.shading.pixels.get(j))
             {
@@ -513,12 +512,14 @@ pub fn preview_scaled(
             let mut a = 0.0;
             if let (Some(row0), Some(cx)) = (crop_row, cx) {
                 let i = row0 + cx;
-                let (c, g, gl) = relight.at(i);
-                if let Some(row) = out.composite.as_deref_mut() {
-                    row[o] = Color32::from_rgb(c[0], c[1], c[2]);
-                }
                 a = object.mask.data[i];
+                // Outside the object the background stays as it is (most of
+                // a crop, whose margin is half the object's size a side).
                 if a > 0.0 {
+                    let (c, g, gl) = relight.at(i);
+                    if let Some(row) = out.composite.as_deref_mut() {
+                        row[o] = Color32::from_rgb(c[0], c[1], c[2]);
+                    }
                     if let Some(row) = out.shading.as_deref_mut() {
                         row[o] = Color32::from_gray(g);
                     }
@@ -527,8 +528,10 @@ pub fn preview_scaled(
                     }
                 }
             }
-            if let Some(d) = shadow_row.as_ref().and_then(|r| r.at(x)) {
-                darken(&mut out, o, d, a, &decode, lut);
+            if let (Some(r), Some(sc)) = (&shadow_row, sc) {
+                if let Some(d) = r.at_column(sc) {
+                    darken(&mut out, o, d, a, &decode, lut);
+                }
             }
         }
     })
