@@ -116,22 +116,28 @@ fn dragging_on_the_sphere_sets_the_light_and_undo_restores_it() {
     assert_eq!(h.state().edit.light, after);
 }
 
-/// While the light is dragged the panes show a preview computed at their
-/// own scale (drawn over the layer textures); once the pointer is released
-/// it is redrawn at display resolution, the same pixels as a light set
-/// without dragging.
-#[test]
-fn a_light_drag_previews_at_pane_scale_and_redraws_at_rest() {
+/// The demo at 900x600, analysed, Lambertian only (the refined shading
+/// would land at its own time).
+fn small_lambertian_harness() -> Harness<'static, EditorApp> {
     let cfg = EditorConfig {
         demo_size: (900, 600),
         display_max: 900,
         ..config()
     };
     let mut h = harness(EditorApp::new(cfg));
-    // Lambertian only: the refined shading would land at its own time.
     h.state_mut().edit.reshading = false;
     settle(&mut h);
     assert!(h.state().is_ready(), "{:?}", h.state().errors());
+    h
+}
+
+/// While the light is dragged the panes show a preview computed at their
+/// own scale (drawn over the layer textures); once the pointer is released
+/// it is redrawn at display resolution, the same pixels as a light set
+/// without dragging.
+#[test]
+fn a_light_drag_previews_at_pane_scale_and_redraws_at_rest() {
+    let mut h = small_lambertian_harness();
     let pane = h.get_by_label("Composite pane").rect();
     let shot = |h: &mut Harness<'static, EditorApp>| crop(&h.render().unwrap(), pane, 1.0);
     let rect = h.get_by_label(SPHERE).rect();
@@ -179,15 +185,7 @@ fn a_light_drag_previews_at_pane_scale_and_redraws_at_rest() {
 /// must be computed when it appears, not left at the light before the drag.
 #[test]
 fn a_pane_switched_to_mid_drag_shows_the_dragged_light() {
-    let cfg = EditorConfig {
-        demo_size: (900, 600),
-        display_max: 900,
-        ..config()
-    };
-    let mut h = harness(EditorApp::new(cfg));
-    h.state_mut().edit.reshading = false;
-    settle(&mut h);
-    assert!(h.state().is_ready(), "{:?}", h.state().errors());
+    let mut h = small_lambertian_harness();
     let lambertian = |h: &mut Harness<'static, EditorApp>| {
         let pane = h.get_by_label("Lambertian shading pane").rect();
         crop(&h.render().unwrap(), pane, 1.0)
