@@ -217,6 +217,14 @@ impl PreviewLayers {
         shadow: true,
     };
 
+    /// No image.
+    pub const NONE: Self = Self {
+        composite: false,
+        shading: false,
+        lambertian: false,
+        shadow: false,
+    };
+
     /// Whether `self` computes every image `other` asks for.
     #[must_use]
     pub fn covers(self, other: Self) -> bool {
@@ -238,6 +246,19 @@ pub struct RegionImages {
     pub lambertian: Option<ColorImage>,
     /// The shadow's multiplier on the background's shading, grey (white: none).
     pub shadow: Option<ColorImage>,
+}
+
+impl RegionImages {
+    /// The images this pass computed.
+    #[must_use]
+    pub fn computed(&self) -> PreviewLayers {
+        PreviewLayers {
+            composite: self.composite.is_some(),
+            shading: self.shading.is_some(),
+            lambertian: self.lambertian.is_some(),
+            shadow: self.shadow.is_some(),
+        }
+    }
 }
 
 /// Display background images the region is drawn over.
@@ -731,10 +752,10 @@ mod tests {
         let grid = PreviewLayers {
             composite: true,
             shading: true,
-            lambertian: false,
-            shadow: false,
+            ..PreviewLayers::NONE
         };
         let some = preview_scaled(region, 0.6, &inputs, &base, Some(&shadow), &lut, grid);
+        assert_eq!(some.computed(), grid);
         assert!(some.composite.is_some() && some.composite == all.composite);
         assert!(some.shading.is_some() && some.shading == all.shading);
         assert!(some.lambertian.is_none() && some.shadow.is_none());

@@ -290,9 +290,6 @@ pub struct EditorApp {
     /// (drawn again when it lands).
     shadow_cast: preview::ShadowCast,
     shadow_stale: bool,
-    /// The images the pane-scale preview in `overlays` holds (the layers of
-    /// the panes on screen when it was computed).
-    overlay_layers: PreviewLayers,
     /// The display-resolution preview computing off the UI thread, for this edit.
     display_pass: Option<(ShownKey, std::sync::mpsc::Receiver<preview::PreviewOut>)>,
     /// The last placement's first CPU preview pass, made by its analysis job.
@@ -395,7 +392,6 @@ impl EditorApp {
             gpu_frame: None,
             shadow_cast: preview::ShadowCast::default(),
             shadow_stale: false,
-            overlay_layers: PreviewLayers::ALL,
             display_pass: None,
             first_preview: None,
             dirty: None,

@@ -129,13 +129,12 @@ impl EditorApp {
                 Err(std::sync::mpsc::TryRecvError::Disconnected) => self.display_pass = None,
             }
         }
-        // The GPU frame showed an older light's shadow and the cast for this
+        // The frame shown has an older light's shadow and the cast for this
         // one has landed: draw again.
         let shadow_landed = self.shadow_stale && !self.shadow_cast.casting();
         // A pane switched to a layer the last pane-scale pass left out.
         let want = self.preview_layers();
-        let covered =
-            self.shown_full || self.gpu_target.is_some() || self.overlay_layers.covers(want);
+        let covered = self.shown_full || self.gpu_target.is_some() || self.overlays_cover(want);
         if self.shown == Some(key) && !shadow_landed && covered {
             if !self.shown_full && !live && self.display_pass.is_none() {
                 self.spawn_display_pass(job);
@@ -280,22 +279,31 @@ impl EditorApp {
     /// shading in the 2x2 grid, a maximised pane's own (the refined pane
     /// shows the shading image).
     pub(super) fn preview_layers(&self) -> PreviewLayers {
-        let none = PreviewLayers {
-            composite: false,
-            shading: false,
-            lambertian: false,
-            shadow: false,
-        };
         let panes: &[Layer] = match &self.maximised {
             Some(l) => std::slice::from_ref(l),
             None => &Layer::GRID,
         };
-        panes.iter().fold(none, |w, l| PreviewLayers {
-            composite: w.composite || *l == Layer::Composite,
-            shading: w.shading || matches!(l, Layer::Shading | Layer::Refined),
-            lambertian: w.lambertian || *l == Layer::Lambertian,
-            shadow: w.shadow || *l == Layer::Shadow,
-        })
+        panes
+            .iter()
+            .fold(PreviewLayers::NONE, |w, l| PreviewLayers {
+                composite: w.composite || *l == Layer::Composite,
+                shading: w.shading || matches!(l, Layer::Shading | Layer::Refined),
+                lambertian: w.lambertian || *l == Layer::Lambertian,
+                shadow: w.shadow || *l == Layer::Shadow,
+            })
+    }
+
+    /// Whether the pane-scale images in `overlays` include every `want`ed
+    /// one (a pass's overlays are exactly the images it computed).
+    fn overlays_cover(&self, want: PreviewLayers) -> bool {
+        let has = |l| self.overlays.contains_key(&l);
+        let held = PreviewLayers {
+            composite: has(Layer::Composite),
+            shading: has(Layer::Shading),
+            lambertian: has(Layer::Lambertian),
+            shadow: has(Layer::Shadow),
+        };
+        held.covers(want)
     }
 
     /// The scale of the CPU preview's pass: the panes' (1 when they show
@@ -331,7 +339,6 @@ impl EditorApp {
     fn show_pane_pass(&mut self, ctx: &egui::Context, out: PreviewOut) {
         let opts = texture_options();
         let region = out.images.region;
-        self.overlay_layers = out.want;
         let layers = out.layers();
         // An overlay this pass did not compute would show an older edit.
         self.overlays
@@ -499,8 +506,6 @@ pub(super) struct PreviewOut {
     /// The scale the images were computed at (1: display resolution).
     scale: f32,
     images: render::RegionImages,
-    /// The images computed (every one at display resolution).
-    want: PreviewLayers,
     shadow: Option<Rect>,
     has_refined: bool,
 }
@@ -640,15 +645,9 @@ impl PreviewJob {
             );
             render::preview_region(region, &px, &self.analysis.mask, &base, shadow, lut)
         };
-        let want = if scale < 1.0 {
-            want
-        } else {
-            PreviewLayers::ALL
-        };
         PreviewOut {
             scale,
             images,
-            want,
             shadow: shadow.map(|s| s.extent),
             has_refined: refined.is_some(),
         }
