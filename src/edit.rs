@@ -16,7 +16,9 @@ use crate::shadow::ShadowSettings;
 #[serde(deny_unknown_fields)]
 pub struct LightEdit {
     /// Unit direction toward the light, camera space (x right, y up, z toward
-    /// the viewer). The editor keeps `z >= 0` (front hemisphere, as the fit).
+    /// the viewer). The estimate is in the front hemisphere (`z >= 0`, DESIGN
+    /// §1); the user may also put the light behind the object (`z < 0`: a
+    /// back light, rim-lit object, shadow falling toward the camera).
     pub direction: [f32; 3],
     /// Directional strength `|l|`, shading units.
     pub strength: f32,
@@ -81,14 +83,42 @@ impl LightEdit {
         crate::light::tint(self.colors(), d, c)
     }
 
-    /// The same light with a new unit direction (normalised; `z` clamped to >= 0).
+    /// The same light with a new unit direction (normalised; zero or not
+    /// finite points at the viewer). Either hemisphere.
     #[must_use]
     pub fn with_direction(mut self, d: Vec3) -> Self {
-        let d = Vec3::new(d.x, d.y, d.z.max(0.0)).normalize_or(Vec3::Z);
+        let d = if d.is_finite() {
+            d.normalize_or(Vec3::Z)
+        } else {
+            Vec3::Z
+        };
         self.direction = [d.x, d.y, d.z];
         self
     }
+
+    /// Whether the light is behind the object (`z < 0`).
+    #[must_use]
+    pub fn is_behind(&self) -> bool {
+        self.direction[2] < 0.0
+    }
+
+    /// The same light moved to the other side of the object, in front of it
+    /// or behind it (`z` mirrored; `x` and `y` keep their ratio). A grazing
+    /// light (`|z|` below [`MIN_SIDE_Z`]) moves to `|z| =` [`MIN_SIDE_Z`], so
+    /// the switch always visibly changes sides.
+    #[must_use]
+    pub fn switched_side(self) -> Self {
+        let d = Vec3::from(self.direction);
+        let z = if self.is_behind() { 1.0 } else { -1.0 } * d.z.abs().max(MIN_SIDE_Z);
+        let xy = glam::Vec2::new(d.x, d.y);
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        let xy = xy.try_normalize().map_or(glam::Vec2::ZERO, |v| v * r);
+        self.with_direction(Vec3::new(xy.x, xy.y, z))
+    }
 }
+
+/// The smallest `|z|` a light has after [`LightEdit::switched_side`] (about 17 degrees off the image plane).
+pub const MIN_SIDE_Z: f32 = 0.3;
 
 /// Albedo harmonization controls: the automatic estimate (on/off, how far)
 /// and hand adjustments applied on top of it (or on top of the identity when
@@ -314,9 +344,43 @@ mod tests {
     }
 
     #[test]
-    fn direction_stays_in_front() {
+    fn a_direction_is_normalised_and_may_point_behind_the_object() {
         let e = LightEdit::default().with_direction(Vec3::new(1.0, 0.0, -1.0));
-        assert!(e.direction[2] >= 0.0);
-        assert!((Vec3::from(e.direction).length() - 1.0).abs() < 1e-5);
+        assert!(e.is_behind());
+        assert!((Vec3::from(e.direction) - Vec3::new(1.0, 0.0, -1.0).normalize()).length() < 1e-6);
+        for bad in [
+            Vec3::ZERO,
+            Vec3::new(f32::NAN, 0.0, 1.0),
+            Vec3::splat(f32::INFINITY),
+        ] {
+            assert_eq!(
+                LightEdit::default().with_direction(bad).direction,
+                [0.0, 0.0, 1.0]
+            );
+        }
+    }
+
+    #[test]
+    fn switching_sides_mirrors_the_light_through_the_image_plane() {
+        let front = LightEdit::default().with_direction(Vec3::new(0.6, 0.0, 0.8));
+        let back = front.switched_side();
+        assert!((Vec3::from(back.direction) - Vec3::new(0.6, 0.0, -0.8)).length() < 1e-6);
+        let again = back.switched_side();
+        assert!((Vec3::from(again.direction) - Vec3::from(front.direction)).length() < 1e-6);
+        assert_eq!(
+            (back.strength, back.ambient),
+            (front.strength, front.ambient)
+        );
+        // A grazing light from the upper right goes behind at |z| = MIN_SIDE_Z, same side and height ratio.
+        let grazing = LightEdit::default().with_direction(Vec3::new(0.6, 0.8, 0.0));
+        let b = Vec3::from(grazing.switched_side().direction);
+        assert!((b.z + MIN_SIDE_Z).abs() < 1e-6, "{b}");
+        assert!(
+            (b.x / b.y - 0.75).abs() < 1e-5 && (b.length() - 1.0).abs() < 1e-5,
+            "{b}"
+        );
+        // Straight at the viewer: straight away from it.
+        let at = LightEdit::default().with_direction(Vec3::Z).switched_side();
+        assert_eq!(at.direction, [0.0, 0.0, -1.0]);
     }
 }

@@ -554,6 +554,11 @@ fn shadow_tip_sets_the_light_from_where_the_shadow_falls() {
     assert!(left[0] > 0.5, "{left:?}");
     let short = light_of("0.2,0");
     assert!(short[1] > right[1], "{short:?} vs {right:?}");
+    // Toward the camera (below the foot) the light is behind the object; away, in front.
+    let toward = light_of("0.3,0.8");
+    assert!(toward[2] < -0.1 && toward[0] < 0.0, "{toward:?}");
+    let away = light_of("0.3,-0.8");
+    assert!(away[2] > 0.1, "{away:?}");
     let both = relight(&["harmonize", "--shadow-tip", "1,0", "--light", "1,1,1"]);
     assert_eq!(both.status.code(), Some(2));
 }

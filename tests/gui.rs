@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use eframe::egui::{self, Key, Modifiers, Pos2, Vec2};
 use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
-use relight::gui::controls::SHADOW_TOOL;
+use relight::gui::controls::{BEHIND, SHADOW_TOOL};
 use relight::gui::edit::LightEdit;
 use relight::gui::light_sphere::{light_sphere_ui, LABEL as SPHERE};
 use relight::gui::{EditorApp, EditorConfig};
@@ -431,6 +431,61 @@ fn dragging_the_shadow_sets_the_light_and_undo_restores_it() {
     h.get_by_label(SHADOW_TOOL).click();
     settle(&mut h);
     assert!(!h.state().shadow_tool());
+}
+
+#[test]
+fn the_light_goes_behind_the_object_and_its_shadow_comes_toward_the_camera() {
+    let mut h = demo_harness();
+    let before = h.state().edit.light;
+    assert!(!before.is_behind(), "the estimate is in front");
+    let front_shadow = h
+        .state()
+        .shadow_region()
+        .expect("the demo object casts a shadow");
+    h.get_by_label(BEHIND).click();
+    settle(&mut h);
+    let behind = h.state().edit.light;
+    assert!(behind.is_behind(), "{:?}", behind.direction);
+    // Mirrored through the image plane: same side, same height.
+    let (b, f) = (behind.direction, before.direction);
+    assert!((b[0] * f[1] - b[1] * f[0]).abs() < 1e-4, "{b:?} vs {f:?}");
+    assert_eq!(h.state().light_origin(), LightOrigin::Set);
+    // The shadow no longer falls behind the object (up the floor) but in
+    // front of it, lower in the image (the demo's ball stands near the
+    // bottom edge, which clips both regions).
+    let back_shadow = h.state().shadow_region().expect("still a shadow");
+    let centre = |r: relight::buffer::Rect| r.y as f32 + r.height as f32 / 2.0;
+    assert!(
+        back_shadow.y > front_shadow.y + 20 && centre(back_shadow) > centre(front_shadow) + 20.0,
+        "{back_shadow:?} vs {front_shadow:?}"
+    );
+    // A drag on the sphere keeps the light behind.
+    let rect = h.get_by_label(SPHERE).rect();
+    let c = rect.center();
+    drag(
+        &mut h,
+        c,
+        c + Vec2::new(0.3 * rect.width(), -0.2 * rect.height()),
+        6,
+    );
+    settle(&mut h);
+    let dragged = h.state().edit.light;
+    assert!(
+        dragged.is_behind() && dragged.direction[0] > 0.3,
+        "{:?}",
+        dragged.direction
+    );
+    // Undo: the drag, then the switch.
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    settle(&mut h);
+    assert_eq!(h.state().edit.light, behind);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    settle(&mut h);
+    assert_eq!(h.state().edit.light, before);
+    // The command does the same as the switch.
+    h.key_press_modifiers(Modifiers::COMMAND, Key::L);
+    settle(&mut h);
+    assert_eq!(h.state().edit.light, behind);
 }
 
 #[test]

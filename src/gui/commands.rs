@@ -16,6 +16,7 @@ pub enum Command {
     SaveProject,
     Export,
     ResetLight,
+    SwitchLightSide,
     Fit,
     OneToOne,
     ZoomIn,
@@ -83,6 +84,12 @@ pub const COMMANDS: &[CommandInfo] = &[
         label: "Reset light to estimate",
         help: "reset the light to the estimate",
         shortcuts: &[KeyboardShortcut::new(CMD, Key::R)],
+    },
+    CommandInfo {
+        command: Command::SwitchLightSide,
+        label: "Light behind / in front of the object",
+        help: "move the light behind the object, or back in front",
+        shortcuts: &[KeyboardShortcut::new(CMD, Key::L)],
     },
     CommandInfo {
         command: Command::Fit,

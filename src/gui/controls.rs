@@ -57,6 +57,9 @@ fn labelled_color(ui: &mut egui::Ui, label: &str, rgb: &mut [f32; 3]) -> egui::R
     .inner
 }
 
+/// Label of the switch that puts the light behind the object or in front of it.
+pub const BEHIND: &str = "Behind the object";
+
 /// Shows the panel; returns the buttons pressed and the light sphere's rectangle.
 pub fn controls_ui(
     ui: &mut egui::Ui,
@@ -77,6 +80,16 @@ pub fn controls_ui(
         d[0], d[1], d[2]
     ))
     .on_hover_text("Unit vector toward the light: x right, y up, z toward the viewer.");
+    let mut behind = edit.light.is_behind();
+    if ui
+        .checkbox(&mut behind, BEHIND)
+        .on_hover_text(
+            "Put the light on the far side of the object (a back light: the object's rim lights up and its shadow falls toward the camera; Ctrl+L). The estimate is always in front.",
+        )
+        .changed()
+    {
+        edit.light = edit.light.switched_side();
+    }
     ui.add(
         Slider::new(&mut edit.light.strength, 0.0..=MAX_STRENGTH)
             .logarithmic(true)

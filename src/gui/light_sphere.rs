@@ -3,10 +3,13 @@
 //! (x right, y up, z toward the viewer, as the camera space). A ring marks
 //! the estimated light, a dot the current one.
 //!
-//! Front hemisphere only (`l_z >= 0`): the light fit is constrained to it,
-//! and a Lambertian back light only lights the silhouette's rim, which the
-//! re-shading stage is not trained for. Dragging outside the disc gives a
-//! grazing light (`l_z = 0`) in that direction.
+//! The disc is the hemisphere the light is in: in front of the object
+//! (`l_z >= 0`, where the fit keeps its estimate, DESIGN §1) or, after the
+//! "Behind the object" switch ([`LightEdit::switched_side`]), behind it
+//! (`l_z < 0`: a back light rims the object and its shadow falls toward
+//! the camera, as in a photo against the sun). A drag keeps the light's
+//! side; the dot is hollow while the light is behind. Dragging outside the
+//! disc gives a grazing light (`l_z = 0`) in that direction.
 
 use eframe::egui::{self, Color32, ColorImage, Pos2, Sense, Stroke, TextureOptions, Vec2};
 use glam::Vec3;
@@ -20,15 +23,17 @@ pub const LABEL: &str = "Light direction";
 /// Pixel size of the shaded sphere image.
 const RES: usize = 96;
 
-/// The unit direction for a point in the widget, `p` in [-1,1]^2 with y up.
+/// The unit direction for a point in the widget, `p` in [-1,1]^2 with y up,
+/// in the front hemisphere or, `behind`, the back one.
 #[must_use]
-pub fn direction_at(p: Vec2) -> Vec3 {
+pub fn direction_at(p: Vec2, behind: bool) -> Vec3 {
     let r2 = p.x * p.x + p.y * p.y;
     if r2 >= 1.0 {
         let r = r2.sqrt();
         Vec3::new(p.x / r, p.y / r, 0.0)
     } else {
-        Vec3::new(p.x, p.y, (1.0 - r2).sqrt())
+        let z = (1.0 - r2).sqrt();
+        Vec3::new(p.x, p.y, if behind { -z } else { z })
     }
 }
 
@@ -78,7 +83,7 @@ pub fn light_sphere_ui(
     };
     if response.dragged() || response.drag_started() {
         if let Some(p) = response.interact_pointer_pos() {
-            let d = direction_at(to_unit(p));
+            let d = direction_at(to_unit(p), light.is_behind());
             let new = light.with_direction(d);
             if new != *light {
                 *light = new;
@@ -111,15 +116,21 @@ pub fn light_sphere_ui(
             );
         }
         let d = Vec3::from(light.direction);
-        painter.circle_filled(to_screen(d), 4.5, Color32::from_rgb(40, 140, 255));
-        painter.circle_stroke(to_screen(d), 4.5, Stroke::new(1.5, Color32::WHITE));
+        let blue = Color32::from_rgb(40, 140, 255);
+        if light.is_behind() {
+            // Hollow: on the far side of the sphere.
+            painter.circle_stroke(to_screen(d), 4.5, Stroke::new(2.5, blue));
+        } else {
+            painter.circle_filled(to_screen(d), 4.5, blue);
+            painter.circle_stroke(to_screen(d), 4.5, Stroke::new(1.5, Color32::WHITE));
+        }
     }
     if response.dragged() {
         // No tooltip over the sliders while dragging.
         return response;
     }
     response.on_hover_text(
-        "Drag to point the light (front hemisphere). Blue dot: current light; orange ring: estimated light.",
+        "Drag to point the light. Blue dot: current light (hollow: behind the object); orange ring: estimated light.",
     )
 }
 
@@ -129,12 +140,16 @@ mod tests {
 
     #[test]
     fn directions_from_the_widget() {
-        assert!((direction_at(Vec2::ZERO) - Vec3::Z).length() < 1e-6);
-        let d = direction_at(Vec2::new(0.6, 0.0));
+        assert!((direction_at(Vec2::ZERO, false) - Vec3::Z).length() < 1e-6);
+        let d = direction_at(Vec2::new(0.6, 0.0), false);
         assert!((d - Vec3::new(0.6, 0.0, 0.8)).length() < 1e-6);
-        // Outside the disc: grazing light in that direction.
-        let g = direction_at(Vec2::new(0.0, -3.0));
-        assert_eq!(g, Vec3::new(0.0, -1.0, 0.0));
+        let b = direction_at(Vec2::new(0.6, 0.0), true);
+        assert!((b - Vec3::new(0.6, 0.0, -0.8)).length() < 1e-6);
+        // Outside the disc: grazing light in that direction, on either side.
+        for behind in [false, true] {
+            let g = direction_at(Vec2::new(0.0, -3.0), behind);
+            assert_eq!(g, Vec3::new(0.0, -1.0, 0.0));
+        }
     }
 
     #[test]
@@ -146,5 +161,38 @@ mod tests {
         let right = img.pixels[(RES / 2) * RES + RES * 4 / 5];
         assert!(left.r() > right.r() + 40, "{left:?} {right:?}");
         assert_eq!(img.pixels[0].a(), 0);
+    }
+
+    #[test]
+    fn a_back_light_lights_only_the_rim_on_its_side() {
+        let lut = SrgbLut::default();
+        let front = LightEdit::default().with_direction(Vec3::new(-0.6, 0.0, 0.8));
+        let back = front.switched_side();
+        let (f, b) = (
+            sphere_image(&front, 1.0, &lut),
+            sphere_image(&back, 1.0, &lut),
+        );
+        let centre = (RES / 2) * RES + RES / 2;
+        let left_rim = (RES / 2) * RES + 2;
+        let right_rim = (RES / 2) * RES + RES - 3;
+        // Behind, the centre gets the ambient term only; the rim toward the light is lit.
+        assert!(
+            f.pixels[centre].r() > b.pixels[centre].r() + 40,
+            "{:?} {:?}",
+            f.pixels[centre],
+            b.pixels[centre]
+        );
+        assert!(
+            b.pixels[left_rim].r() > b.pixels[centre].r() + 20,
+            "{:?} {:?}",
+            b.pixels[left_rim],
+            b.pixels[centre]
+        );
+        assert!(
+            b.pixels[left_rim].r() > b.pixels[right_rim].r(),
+            "{:?} {:?}",
+            b.pixels[left_rim],
+            b.pixels[right_rim]
+        );
     }
 }

@@ -334,7 +334,8 @@ pub fn cast_shadow(
 
 /// `light` turned so the shadow of the object's top falls `tip` object
 /// heights from its foot (on the scene's floor, or an assumed one), strength
-/// and ambient kept, `z >= 0` as in the editor.
+/// and ambient kept. A tip below the foot (toward the camera) puts the light
+/// behind the object (`z < 0`), as the editor's shadow tool does.
 pub fn light_from_shadow_tip(
     light: &Light,
     scene: &SceneAnalysis,
@@ -350,7 +351,7 @@ pub fn light_from_shadow_tip(
             "no light casts a shadow {tip} object heights from the foot"
         ))
     })?;
-    let d = Vec3::new(d.x, d.y, d.z.max(0.0)).normalize_or(Vec3::Y);
+    let d = d.normalize_or(Vec3::Y);
     Ok(Light {
         direction: d * light.strength(),
         ..*light

@@ -14,6 +14,7 @@ impl EditorApp {
             Command::SaveProject => self.dialog_save_project(),
             Command::Export => self.export_ui.open = true,
             Command::ResetLight => self.reset_light(),
+            Command::SwitchLightSide => self.edit.light = self.edit.light.switched_side(),
             Command::Fit => self.view = View::default(),
             Command::OneToOne => {
                 if let Some(at) = self.composite_at {

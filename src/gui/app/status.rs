@@ -78,9 +78,11 @@ impl EditorApp {
                     }
                 }
                 ui.separator();
-                if Command::ResetLight.button(ui, true) {
-                    self.run_command(ui.ctx(), Command::ResetLight);
-                    ui.close();
+                for c in [Command::ResetLight, Command::SwitchLightSide] {
+                    if c.button(ui, true) {
+                        self.run_command(ui.ctx(), c);
+                        ui.close();
+                    }
                 }
                 if ui
                     .add(egui::Button::new("Nudge object").shortcut_text("Arrows (Shift: 10 px)"))
