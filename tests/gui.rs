@@ -785,6 +785,22 @@ fn snapshot_light_sphere() {
 }
 
 #[test]
+fn snapshot_light_sphere_behind() {
+    // The same light behind the object: a lit rim at the upper left, the dot hollow.
+    let light = LightEdit::default()
+        .with_direction(glam::Vec3::new(-0.6, 0.5, 0.62))
+        .switched_side();
+    let mut h = Harness::builder().with_size([170.0, 170.0]).build_ui_state(
+        |ui, l: &mut LightEdit| {
+            light_sphere_ui(ui, l, Some(glam::Vec3::new(0.3, 0.3, 0.9)), 1.0, 150.0);
+        },
+        light,
+    );
+    h.run();
+    h.snapshot("light_sphere_behind");
+}
+
+#[test]
 fn snapshot_relit_demo_composite() {
     let mut h = demo_harness();
     // A fixed light, so the picture does not depend on the estimate's details.
