@@ -771,9 +771,8 @@ fn crop(img: &image::RgbaImage, r: egui::Rect, ppp: f32) -> image::RgbaImage {
     image::imageops::crop_imm(img, x, y, w, h).to_image()
 }
 
-#[test]
-fn snapshot_light_sphere() {
-    let light = LightEdit::default().with_direction(glam::Vec3::new(-0.6, 0.5, 0.62));
+/// The light sphere alone with `light` (the estimate at a fixed spot), as snapshot `name`.
+fn sphere_snapshot(light: LightEdit, name: &str) {
     let mut h = Harness::builder().with_size([170.0, 170.0]).build_ui_state(
         |ui, l: &mut LightEdit| {
             light_sphere_ui(ui, l, Some(glam::Vec3::new(0.3, 0.3, 0.9)), 1.0, 150.0);
@@ -781,7 +780,13 @@ fn snapshot_light_sphere() {
         light,
     );
     h.run();
-    h.snapshot("light_sphere");
+    h.snapshot(name);
+}
+
+#[test]
+fn snapshot_light_sphere() {
+    let light = LightEdit::default().with_direction(glam::Vec3::new(-0.6, 0.5, 0.62));
+    sphere_snapshot(light, "light_sphere");
 }
 
 #[test]
@@ -790,14 +795,7 @@ fn snapshot_light_sphere_behind() {
     let light = LightEdit::default()
         .with_direction(glam::Vec3::new(-0.6, 0.5, 0.62))
         .switched_side();
-    let mut h = Harness::builder().with_size([170.0, 170.0]).build_ui_state(
-        |ui, l: &mut LightEdit| {
-            light_sphere_ui(ui, l, Some(glam::Vec3::new(0.3, 0.3, 0.9)), 1.0, 150.0);
-        },
-        light,
-    );
-    h.run();
-    h.snapshot("light_sphere_behind");
+    sphere_snapshot(light, "light_sphere_behind");
 }
 
 #[test]
