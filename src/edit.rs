@@ -96,10 +96,12 @@ impl LightEdit {
         self
     }
 
-    /// Whether the light is behind the object (`z < 0`).
+    /// Whether the light is behind the object: `z < 0`, or a grazing light
+    /// (`z = -0.0`) that came from behind, so a drag past the light
+    /// sphere's rim keeps the light's side.
     #[must_use]
     pub fn is_behind(&self) -> bool {
-        self.direction[2] < 0.0
+        self.direction[2].is_sign_negative()
     }
 
     /// The same light moved to the other side of the object, in front of it

@@ -9,7 +9,8 @@
 //! (`l_z < 0`: a back light rims the object and its shadow falls toward
 //! the camera, as in a photo against the sun). A drag keeps the light's
 //! side; the dot is hollow while the light is behind. Dragging outside the
-//! disc gives a grazing light (`l_z = 0`) in that direction.
+//! disc gives a grazing light (`l_z = 0`) in that direction, still on the
+//! light's side.
 
 use eframe::egui::{self, Color32, ColorImage, Pos2, Sense, Stroke, TextureOptions, Vec2};
 use glam::Vec3;
@@ -29,8 +30,9 @@ const RES: usize = 96;
 pub fn direction_at(p: Vec2, behind: bool) -> Vec3 {
     let r2 = p.x * p.x + p.y * p.y;
     if r2 >= 1.0 {
+        // Grazing, on the chosen side (-0.0 behind: `LightEdit::is_behind`).
         let r = r2.sqrt();
-        Vec3::new(p.x / r, p.y / r, 0.0)
+        Vec3::new(p.x / r, p.y / r, if behind { -0.0 } else { 0.0 })
     } else {
         let z = (1.0 - r2).sqrt();
         Vec3::new(p.x, p.y, if behind { -z } else { z })
@@ -149,6 +151,10 @@ mod tests {
         for behind in [false, true] {
             let g = direction_at(Vec2::new(0.0, -3.0), behind);
             assert_eq!(g, Vec3::new(0.0, -1.0, 0.0));
+            // The side is kept: a later drag inside the disc stays there.
+            let l = LightEdit::default().with_direction(g);
+            assert_eq!(l.is_behind(), behind);
+            assert_eq!(l.switched_side().is_behind(), !behind);
         }
     }
 
