@@ -87,11 +87,8 @@ impl LightEdit {
     /// finite points at the viewer). Either hemisphere.
     #[must_use]
     pub fn with_direction(mut self, d: Vec3) -> Self {
-        let d = if d.is_finite() {
-            d.normalize_or(Vec3::Z)
-        } else {
-            Vec3::Z
-        };
+        // `normalize_or` falls back on a zero or non-finite vector.
+        let d = d.normalize_or(Vec3::Z);
         self.direction = [d.x, d.y, d.z];
         self
     }

@@ -31,6 +31,12 @@ fn harness(app: EditorApp) -> Harness<'static, EditorApp> {
 }
 
 /// Steps until the editor has no work left (jobs, pending analysis, re-shading).
+/// Presses Ctrl+Z (one undo step) and lets the editor settle.
+fn undo(h: &mut Harness<'static, EditorApp>) {
+    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    settle(h);
+}
+
 fn settle(h: &mut Harness<'static, EditorApp>) {
     let t0 = Instant::now();
     let mut idle = 0;
@@ -99,8 +105,7 @@ fn dragging_on_the_sphere_sets_the_light_and_undo_restores_it() {
     assert!(h.state().stats.preview_times.len() >= previews + 3);
 
     // One undo step for the whole drag.
-    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
-    settle(&mut h);
+    undo(&mut h);
     assert_eq!(h.state().edit.light, before);
     assert_eq!(
         h.state().light_origin(),
@@ -421,11 +426,9 @@ fn dragging_the_shadow_sets_the_light_and_undo_restores_it() {
     assert!(h.state().edit.light.direction[0] > 0.3);
     assert_ne!(h.state().shadow_region(), Some(region), "the shadow moved");
     // One undo step per drag.
-    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
-    settle(&mut h);
+    undo(&mut h);
     assert_eq!(h.state().edit.light, after);
-    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
-    settle(&mut h);
+    undo(&mut h);
     assert_eq!(h.state().edit.light, before);
     // Off: the composite pane drags the object again.
     h.get_by_label(SHADOW_TOOL).click();
@@ -476,11 +479,9 @@ fn the_light_goes_behind_the_object_and_its_shadow_comes_toward_the_camera() {
         dragged.direction
     );
     // Undo: the drag, then the switch.
-    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
-    settle(&mut h);
+    undo(&mut h);
     assert_eq!(h.state().edit.light, behind);
-    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
-    settle(&mut h);
+    undo(&mut h);
     assert_eq!(h.state().edit.light, before);
     // The command does the same as the switch.
     h.key_press_modifiers(Modifiers::COMMAND, Key::L);
@@ -500,8 +501,7 @@ fn sliders_change_ambient_and_strength() {
     settle(&mut h);
     assert!((h.state().edit.light.strength - 2.5).abs() < 1e-3);
     // Two gestures, two undo steps.
-    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
-    settle(&mut h);
+    undo(&mut h);
     assert!((h.state().edit.light.ambient - 0.7).abs() < 1e-3);
     assert!((h.state().edit.light.strength - 2.5).abs() > 1e-3);
     // Reset to estimate brings the fitted light back.
@@ -536,11 +536,9 @@ fn the_albedo_ticks_pick_the_estimates_parts_and_undo_restores_them() {
     h.get_by_label("Reset albedo").click_accesskit();
     settle(&mut h);
     assert_eq!(h.state().edit.albedo.parts, Some(second));
-    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
-    settle(&mut h);
+    undo(&mut h);
     assert_eq!(h.state().edit.albedo.parts, Some(first));
-    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
-    settle(&mut h);
+    undo(&mut h);
     assert_eq!(h.state().edit.albedo, before);
 }
 
@@ -590,8 +588,7 @@ fn dragging_the_object_moves_it_and_reanalyses() {
     settle(&mut h);
     assert!(h.state().edit.placement.center[0] < p1.center[0] - 20.0);
     // Nudges in quick succession are one gesture: one undo step back to p1.
-    h.key_press_modifiers(Modifiers::COMMAND, Key::Z);
-    settle(&mut h);
+    undo(&mut h);
     assert_eq!(h.state().edit.placement, p1);
     assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
 }

@@ -6,6 +6,7 @@ use glam::Vec3;
 
 use crate::harmonize::{AlbedoEdit, AlbedoParts};
 
+use super::commands::Command;
 use super::edit::{AlbedoControls, Edit, LightEdit};
 use super::light_sphere::light_sphere_ui;
 
@@ -83,9 +84,10 @@ pub fn controls_ui(
     let mut behind = edit.light.is_behind();
     if ui
         .checkbox(&mut behind, BEHIND)
-        .on_hover_text(
-            "Put the light on the far side of the object (a back light: the object's rim lights up and its shadow falls toward the camera; Ctrl+L). The estimate is always in front.",
-        )
+        .on_hover_text(format!(
+            "Put the light on the far side of the object (a back light: the object's rim lights up and its shadow falls toward the camera; {}). The estimate is always in front.",
+            Command::SwitchLightSide.shortcut_text(ui.ctx())
+        ))
         .changed()
     {
         edit.light = edit.light.switched_side();

@@ -5,8 +5,6 @@
 //! output. [`relight`] runs them in order; the editor calls the parts
 //! separately to cache the slow ones (the albedo edit) between drag frames.
 
-use glam::Vec3;
-
 use crate::buffer::{Normals, Plane, Rgb};
 use crate::color::Transfer;
 use crate::compose::{blend_rgb, recombine};
@@ -351,7 +349,7 @@ pub fn light_from_shadow_tip(
             "no light casts a shadow {tip} object heights from the foot"
         ))
     })?;
-    let d = d.normalize_or(Vec3::Y);
+    // A unit vector already (`light_from_shadow`).
     Ok(Light {
         direction: d * light.strength(),
         ..*light
@@ -363,6 +361,7 @@ mod tests {
     use super::*;
     use crate::harmonize::StatisticsHarmonizer;
     use crate::intrinsic::Intrinsic;
+    use glam::Vec3;
 
     #[test]
     fn a_coloured_light_tints_the_object_and_leaves_its_surroundings() {

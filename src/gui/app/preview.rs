@@ -283,27 +283,13 @@ impl EditorApp {
             Some(l) => std::slice::from_ref(l),
             None => &Layer::GRID,
         };
-        panes
-            .iter()
-            .fold(PreviewLayers::NONE, |w, l| PreviewLayers {
-                composite: w.composite || *l == Layer::Composite,
-                shading: w.shading || matches!(l, Layer::Shading | Layer::Refined),
-                lambertian: w.lambertian || *l == Layer::Lambertian,
-                shadow: w.shadow || *l == Layer::Shadow,
-            })
+        preview_layers_of(panes)
     }
 
     /// Whether the pane-scale images in `overlays` include every `want`ed
     /// one (a pass's overlays are exactly the images it computed).
     fn overlays_cover(&self, want: PreviewLayers) -> bool {
-        let has = |l| self.overlays.contains_key(&l);
-        let held = PreviewLayers {
-            composite: has(Layer::Composite),
-            shading: has(Layer::Shading),
-            lambertian: has(Layer::Lambertian),
-            shadow: has(Layer::Shadow),
-        };
-        held.covers(want)
+        preview_layers_of(self.overlays.keys()).covers(want)
     }
 
     /// The scale of the CPU preview's pass: the panes' (1 when they show
@@ -370,6 +356,18 @@ impl EditorApp {
         self.shown_full = true;
         self.stats.preview_scale = 1.0;
     }
+}
+
+/// The preview images that show `layers` (the refined pane shows the shading image).
+fn preview_layers_of<'a>(layers: impl IntoIterator<Item = &'a Layer>) -> PreviewLayers {
+    layers
+        .into_iter()
+        .fold(PreviewLayers::NONE, |w, l| PreviewLayers {
+            composite: w.composite || *l == Layer::Composite,
+            shading: w.shading || matches!(l, Layer::Shading | Layer::Refined),
+            lambertian: w.lambertian || *l == Layer::Lambertian,
+            shadow: w.shadow || *l == Layer::Shadow,
+        })
 }
 
 /// The grid (cells on the long side) of the preview's shadow at `scale`.
