@@ -240,6 +240,63 @@ fn the_shipped_normals_model_fits_its_contract_and_reads_the_mask() {
     assert_ne!(scene, object, "the mask channel changed nothing");
 }
 
+/// With the mirror average (the shipped network's default for object
+/// crops), the normals of a mirrored crop are the mirror image of the
+/// crop's, with x negated; without it the network is not that symmetric.
+#[test]
+fn mirror_averaged_object_normals_are_left_right_symmetric() {
+    use relight::infer::builtin;
+    tract();
+    let bytes = builtin::NORMALS_ONNX.expect("a normals model ships");
+    let model = Arc::new(Model::from_bytes(bytes, Path::new(builtin::NORMALS_NAME)).unwrap());
+    let cfg = SlotConfig {
+        size: Some(builtin::NORMALS_SIZE),
+        ..SlotConfig::default()
+    };
+    // 96x64, a multiple of 32 and under the working size: no padding and no
+    // resize, so the two passes see exactly mirrored inputs.
+    let (w, h) = (96, 64);
+    let mut img = Rgb::filled(w, h, [0.3, 0.3, 0.3]);
+    let mut mask = Plane::filled(w, h, 0.0);
+    for y in 0..h {
+        for x in 0..w {
+            let (dx, dy) = (x as f32 - 40.0, y as f32 - 30.0);
+            if dx * dx / 900.0 + dy * dy / 400.0 < 1.0 {
+                img.set(x, y, [0.4 + 0.004 * x as f32, 0.45, 0.4]);
+                mask.set(x, y, 1.0);
+            }
+        }
+    }
+    let mirror = |p: &Plane| {
+        let mut m = p.clone();
+        for row in m.data.chunks_exact_mut(w) {
+            row.reverse();
+        }
+        m
+    };
+    let mut img_m = img.clone();
+    for row in img_m.data.chunks_exact_mut(w) {
+        row.reverse();
+    }
+    let shading = Plane::filled(w, h, 1.0);
+    let asymmetry = |mirror_average: bool| {
+        let runner = Runner::new(Slot::Normals, Arc::clone(&model), &cfg).unwrap();
+        let n = OnnxNormals::new(runner, &cfg).with_mirror_average(mirror_average);
+        let a = n.object_normals(&img, &shading, &mask).unwrap();
+        let b = n.object_normals(&img_m, &shading, &mirror(&mask)).unwrap();
+        let mut worst = 0.0f32;
+        for y in 0..h {
+            for x in 0..w {
+                let (p, q) = (a.get(x, y), b.get(w - 1 - x, y));
+                worst = worst.max((p - Vec3::new(-q.x, q.y, q.z)).length());
+            }
+        }
+        worst
+    };
+    assert!(asymmetry(true) < 1e-4, "{}", asymmetry(true));
+    assert!(asymmetry(false) > 1e-3, "{}", asymmetry(false));
+}
+
 /// The shipped depth network: loads on tract, fits the four-channel
 /// contract, gives \[0,1\] depth at the input's size, and reads the mask.
 #[test]

@@ -17,6 +17,7 @@
 //! multiple = 32                     # H, W padded to a multiple of this
 //! tile = 0                          # > 0: run in tiles of this side ...
 //! overlap = 32                      # ... overlapping by this many pixels
+//! mirror = false                    # true: the object crop also runs mirrored, the two averaged
 //!
 //! [models.depth]
 //! path = "models/depth_anything_v2_vits.onnx"
@@ -130,6 +131,9 @@ pub struct SlotConfig {
     pub normals_from_depth: Option<bool>,
     /// Depth range as a fraction of the long side when deriving normals (depth, default 0.5).
     pub relief: Option<f32>,
+    /// Also run the object crop mirrored and average the two normals (normals;
+    /// default on for the shipped network, off for a model file).
+    pub mirror: Option<bool>,
 }
 
 impl SlotConfig {
@@ -401,6 +405,7 @@ path = "m/normals.onnx"
 convention = "opencv"
 range = "unit"
 normalize = "imagenet"
+mirror = true
 [models.depth]
 path = "/abs/depth.onnx"
 multiple = 14
@@ -415,6 +420,7 @@ path = "builtin"
         assert_eq!(n.path, Some(PathBuf::from("/etc/relight/m/normals.onnx")));
         assert_eq!(n.convention, Some(NormalsConvention::Opencv));
         assert_eq!(n.range, Some(NormalsRange::Unit));
+        assert_eq!(n.mirror, Some(true));
         assert_eq!(cfg.slot(Slot::Depth).multiple_or(Slot::Depth), 14);
         assert_eq!(cfg.model_path(Slot::Reshade), None);
         assert_eq!(cfg.model_path(Slot::Intrinsic), None);

@@ -246,8 +246,11 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
     let user_cfg = cfg.slot(Slot::Normals);
     let dc = cfg.slot(Slot::Depth);
     let mut normals_model: Option<Arc<dyn NormalsEstimator>> =
-        load(Slot::Normals, &mut slots[Slot::Normals.index()])
-            .map(|r| Arc::new(OnnxNormals::new(r, &user_cfg)) as Arc<dyn NormalsEstimator>);
+        load(Slot::Normals, &mut slots[Slot::Normals.index()]).map(|r| {
+            let mirror = user_cfg.mirror.unwrap_or(false);
+            Arc::new(OnnxNormals::new(r, &user_cfg).with_mirror_average(mirror))
+                as Arc<dyn NormalsEstimator>
+        });
     if normals_model.is_none()
         && choice == ModelChoice::Builtin
         && dc.normals_from_depth == Some(true)
@@ -276,7 +279,10 @@ pub fn build_stages(cfg: &Config, backend_flag: Option<BackendChoice>) -> StageS
             )
             .map(|r| {
                 Arc::new(ObjectNormals::new(
-                    Arc::new(OnnxNormals::new(r, &own)),
+                    Arc::new(
+                        OnnxNormals::new(r, &own)
+                            .with_mirror_average(user_cfg.mirror.unwrap_or(true)),
+                    ),
                     Arc::clone(&builtins.normals),
                     "classical wall/floor layout prior",
                 )) as Arc<dyn NormalsEstimator>

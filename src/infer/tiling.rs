@@ -38,6 +38,18 @@ impl Planar {
         })
     }
 
+    /// The tensor mirrored left to right (every channel's rows reversed).
+    #[must_use]
+    pub fn mirrored(&self) -> Self {
+        let mut data = self.data.clone();
+        if self.width > 0 {
+            for row in data.chunks_exact_mut(self.width) {
+                row.reverse();
+            }
+        }
+        Self { data, ..*self }
+    }
+
     /// Channel `c` as a slice of `height * width` values.
     #[must_use]
     pub fn channel(&self, c: usize) -> &[f32] {
@@ -228,6 +240,18 @@ mod tests {
     fn ramp_tensor(c: usize, h: usize, w: usize) -> Planar {
         let data = (0..c * h * w).map(|i| i as f32).collect();
         Planar::new(c, h, w, data).unwrap()
+    }
+
+    #[test]
+    fn mirroring_reverses_every_row_of_every_channel() {
+        let t = ramp_tensor(2, 2, 3);
+        let m = t.mirrored();
+        assert_eq!((m.channels, m.height, m.width), (2, 2, 3));
+        assert_eq!(
+            m.data,
+            [2.0, 1.0, 0.0, 5.0, 4.0, 3.0, 8.0, 7.0, 6.0, 11.0, 10.0, 9.0]
+        );
+        assert_eq!(m.mirrored(), t);
     }
 
     #[test]

@@ -52,6 +52,9 @@ pub struct OnnxNormals {
     range: NormalsRange,
     /// 3 (RGB) or 4 (RGB + mask).
     channels: usize,
+    /// Also run the mirrored image and average the two answers (x negated
+    /// on the mirrored one): [`OnnxNormals::with_mirror_average`].
+    mirror_average: bool,
     name: String,
 }
 
@@ -68,8 +71,22 @@ impl OnnxNormals {
             normalize: cfg.normalize.unwrap_or_default(),
             convention: cfg.convention.unwrap_or_default(),
             range: cfg.range.unwrap_or_default(),
+            mirror_average: false,
             name,
         }
+    }
+
+    /// Runs each object crop twice, as it is and mirrored left to right,
+    /// and averages the two (the mirrored answer flipped back, its x
+    /// negated): the network's left/right habits cancel, at twice the
+    /// crop's forward time. Whole scenes run once (a background is many
+    /// times the crop's pixels). Measured on the held-out layers renders
+    /// with the shipped network: object-normal median 20.42 -> 20.26
+    /// degrees on "select", 18.69 -> 17.82 on "test".
+    #[must_use]
+    pub fn with_mirror_average(mut self, on: bool) -> Self {
+        self.mirror_average = on;
+        self
     }
 
     /// Normals of `image`, at its size; `mask` (same size) is the object's,
@@ -79,7 +96,23 @@ impl OnnxNormals {
         if self.channels == 4 {
             super::append_mask(&mut t, image, mask)?;
         }
-        let out = self.runner.run_working(&t)?;
+        let mut out = self.runner.run_working(&t)?;
+        if self.mirror_average && mask.is_some() && out.channels >= 3 {
+            let back = self.runner.run_working(&t.mirrored())?.mirrored();
+            if (back.width, back.height, back.channels) == (out.width, out.height, out.channels) {
+                let n = out.width * out.height;
+                for (i, (o, b)) in out.data.iter_mut().zip(&back.data).enumerate() {
+                    // Channel 0 is x (right in both conventions): the mirror
+                    // image's x points the other way.
+                    let b = match (i < n, self.range) {
+                        (false, _) => *b,
+                        (true, NormalsRange::Signed) => -*b,
+                        (true, NormalsRange::Unit) => 1.0 - *b,
+                    };
+                    *o = 0.5 * (*o + b);
+                }
+            }
+        }
         let n = out.width * out.height;
         let (cx, cy, cz) = (
             out.channel(0),
