@@ -3,7 +3,10 @@
 
 Every figure comes from `relight harmonize --layers` (the pipeline a user
 runs), with `--model normals=classical --model intrinsic=classical
---model depth=classical` ("classical"), with `--model depth=classical`
+--model depth=classical --model light=classical` ("classical": every
+estimator classical; before 2026-12-23 the light slot was left at its
+default, which since the light network became the default made
+"classical" use the network's direction), with `--model depth=classical`
 ("previous": the previous default, learned normals and intrinsic layers with
 the depth integrated from the normals; before the depth net, "previous" was
 `--model intrinsic=classical`, as the intrinsic model card reports; the flags
@@ -118,7 +121,8 @@ def harmonize(bin_, bg, comp, mask, out, layers, normals, light=None, reshade=Tr
     if not reshade:
         cmd += ["--reshade", "none"]
     if normals == "classical":
-        cmd += ["--model", "normals=classical", "--model", "intrinsic=classical", "--model", "depth=classical"]
+        cmd += ["--model", "normals=classical", "--model", "intrinsic=classical", "--model", "depth=classical",
+                "--model", "light=classical"]
     elif normals == "previous":
         # RELIGHT_EVAL_PREVIOUS replaces these flags when the previous default
         # differs elsewhere (e.g. "--reshade old.onnx" for a new re-shader).
