@@ -80,9 +80,10 @@ impl OnnxNormals {
     /// and averages the two (the mirrored answer flipped back, its x
     /// negated): the network's left/right habits cancel, at twice the
     /// crop's forward time. Whole scenes run once (a background is many
-    /// times the crop's pixels). Measured on the held-out layers renders
-    /// with the shipped network: object-normal median 20.42 -> 20.26
-    /// degrees on "select", 18.69 -> 17.82 on "test".
+    /// times the crop's pixels). Measured with the shipped network on the
+    /// 45 held-out scenes a split (`training/layers_eval.py`): object-normal
+    /// median 20.05 -> 19.82 degrees on "select", 19.14 -> 18.67 on "test"
+    /// (NORMALS_MODEL_CARD.md).
     #[must_use]
     pub fn with_mirror_average(mut self, on: bool) -> Self {
         self.mirror_average = on;
