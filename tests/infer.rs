@@ -195,19 +195,45 @@ fn normals_in_opencv_axes_are_converted() {
 
 /// A grey disc on a darker ground, 70x50 (not multiples of 32), and its mask.
 fn grey_disc() -> (Rgb, Plane) {
-    let (w, h) = (70, 50);
-    let mut img = Rgb::filled(w, h, [0.1, 0.1, 0.12]);
+    blob_on_ground(
+        (70, 50),
+        (35.0, 25.0),
+        (18.0, 18.0),
+        [0.1, 0.1, 0.12],
+        |_| [0.5, 0.45, 0.4],
+    )
+}
+
+/// A `size` image of `ground` with an ellipse (centre, radii) coloured by
+/// `colour(x)`, and the ellipse's mask.
+fn blob_on_ground(
+    (w, h): (usize, usize),
+    (cx, cy): (f32, f32),
+    (rx, ry): (f32, f32),
+    ground: [f32; 3],
+    colour: impl Fn(usize) -> [f32; 3],
+) -> (Rgb, Plane) {
+    let mut img = Rgb::filled(w, h, ground);
     let mut mask = Plane::filled(w, h, 0.0);
     for y in 0..h {
         for x in 0..w {
-            let (dx, dy) = (x as f32 - 35.0, y as f32 - 25.0);
-            if dx * dx + dy * dy < 18.0 * 18.0 {
-                img.set(x, y, [0.5, 0.45, 0.4]);
+            let (dx, dy) = ((x as f32 - cx) / rx, (y as f32 - cy) / ry);
+            if dx * dx + dy * dy < 1.0 {
+                img.set(x, y, colour(x));
                 mask.set(x, y, 1.0);
             }
         }
     }
     (img, mask)
+}
+
+/// `im` mirrored left to right.
+fn mirrored<T: Copy + Send + Sync>(im: &relight::buffer::Image<T>) -> relight::buffer::Image<T> {
+    let mut m = im.clone();
+    for row in m.data.chunks_exact_mut(im.width) {
+        row.reverse();
+    }
+    m
 }
 
 /// The shipped normals network: loads on tract, fits the four-channel
@@ -254,36 +280,19 @@ fn mirror_averaged_object_normals_are_left_right_symmetric() {
         ..SlotConfig::default()
     };
     // 96x64, a multiple of 32 and under the working size: no padding and no
-    // resize, so the two passes see exactly mirrored inputs.
+    // resize, so the two passes see exactly mirrored inputs. The ellipse is
+    // off-centre and shaded left to right, so the crop is not symmetric.
     let (w, h) = (96, 64);
-    let mut img = Rgb::filled(w, h, [0.3, 0.3, 0.3]);
-    let mut mask = Plane::filled(w, h, 0.0);
-    for y in 0..h {
-        for x in 0..w {
-            let (dx, dy) = (x as f32 - 40.0, y as f32 - 30.0);
-            if dx * dx / 900.0 + dy * dy / 400.0 < 1.0 {
-                img.set(x, y, [0.4 + 0.004 * x as f32, 0.45, 0.4]);
-                mask.set(x, y, 1.0);
-            }
-        }
-    }
-    let mirror = |p: &Plane| {
-        let mut m = p.clone();
-        for row in m.data.chunks_exact_mut(w) {
-            row.reverse();
-        }
-        m
-    };
-    let mut img_m = img.clone();
-    for row in img_m.data.chunks_exact_mut(w) {
-        row.reverse();
-    }
+    let (img, mask) = blob_on_ground((w, h), (40.0, 30.0), (30.0, 20.0), [0.3; 3], |x| {
+        [0.4 + 0.004 * x as f32, 0.45, 0.4]
+    });
+    let (img_m, mask_m) = (mirrored(&img), mirrored(&mask));
     let shading = Plane::filled(w, h, 1.0);
     let asymmetry = |mirror_average: bool| {
         let runner = Runner::new(Slot::Normals, Arc::clone(&model), &cfg).unwrap();
         let n = OnnxNormals::new(runner, &cfg).with_mirror_average(mirror_average);
         let a = n.object_normals(&img, &shading, &mask).unwrap();
-        let b = n.object_normals(&img_m, &shading, &mirror(&mask)).unwrap();
+        let b = n.object_normals(&img_m, &shading, &mask_m).unwrap();
         let mut worst = 0.0f32;
         for y in 0..h {
             for x in 0..w {
@@ -293,8 +302,9 @@ fn mirror_averaged_object_normals_are_left_right_symmetric() {
         }
         worst
     };
-    assert!(asymmetry(true) < 1e-4, "{}", asymmetry(true));
-    assert!(asymmetry(false) > 1e-3, "{}", asymmetry(false));
+    let (with, without) = (asymmetry(true), asymmetry(false));
+    assert!(with < 1e-4, "{with}");
+    assert!(without > 1e-3, "{without}");
 }
 
 /// The shipped depth network: loads on tract, fits the four-channel

@@ -26,6 +26,7 @@ use crate::error::Result;
 use crate::infer::config::{
     InputEncoding, Normalization, NormalsConvention, NormalsRange, SlotConfig,
 };
+use crate::infer::tiling::Planar;
 use crate::normals::NormalsEstimator;
 pub use crate::resample::resize_normals;
 
@@ -40,6 +41,25 @@ pub fn decode_normal(v: [f32; 3], convention: NormalsConvention, range: NormalsR
         n = Vec3::new(n.x, -n.y, -n.z);
     }
     n.normalize_or(Vec3::Z)
+}
+
+/// Averages `out` with `back`, the answer for the mirrored input flipped
+/// back: channel 0 (x, right in both conventions) points the other way in
+/// the mirror image, so it is negated (`1 - v` in the unit range).
+fn average_mirrored(out: &mut Planar, back: &Planar, range: NormalsRange) {
+    let n = out.width * out.height;
+    let (x, rest) = out.data.split_at_mut(n);
+    let (bx, brest) = back.data.split_at(n);
+    for (o, b) in x.iter_mut().zip(bx) {
+        let b = match range {
+            NormalsRange::Signed => -b,
+            NormalsRange::Unit => 1.0 - b,
+        };
+        *o = 0.5 * (*o + b);
+    }
+    for (o, b) in rest.iter_mut().zip(brest) {
+        *o = 0.5 * (*o + b);
+    }
 }
 
 /// A normals network in the `normals` slot.
@@ -98,21 +118,9 @@ impl OnnxNormals {
             super::append_mask(&mut t, image, mask)?;
         }
         let mut out = self.runner.run_working(&t)?;
-        if self.mirror_average && mask.is_some() && out.channels >= 3 {
+        if self.mirror_average && mask.is_some() {
             let back = self.runner.run_working(&t.mirrored())?.mirrored();
-            if (back.width, back.height, back.channels) == (out.width, out.height, out.channels) {
-                let n = out.width * out.height;
-                for (i, (o, b)) in out.data.iter_mut().zip(&back.data).enumerate() {
-                    // Channel 0 is x (right in both conventions): the mirror
-                    // image's x points the other way.
-                    let b = match (i < n, self.range) {
-                        (false, _) => *b,
-                        (true, NormalsRange::Signed) => -*b,
-                        (true, NormalsRange::Unit) => 1.0 - *b,
-                    };
-                    *o = 0.5 * (*o + b);
-                }
-            }
+            average_mirrored(&mut out, &back, self.range);
         }
         let n = out.width * out.height;
         let (cx, cy, cz) = (
