@@ -111,6 +111,26 @@ def mixed_lights(est_json, true_light):
                           "ambient": true_light["ambient"]}}
 
 
+def albedo_ratios(lay, z, mask):
+    """(object, surroundings) of a `--layers` export `lay`: the albedo's mean
+    luminance over the true albedo's (truth.npz `z`), in the export's crop at
+    its working size; the object is mask > 0.99 where geometry is seen, the
+    surroundings mask 0. NaN for an empty region."""
+    info = json.load(open(os.path.join(lay, "layers.json")))
+    crop, size = info["crop"], info["working_size"]
+    albedo = read_exr(os.path.join(lay, "albedo.exr"))[..., :3]
+    a_true = crop_resample(z["A_a"], crop, size)
+    m_c = crop_resample(mask, crop, size)
+    inside = (m_c > 0.99) & (crop_resample(z["cover"], crop, size) > 0.99)
+
+    def ratio(sel):
+        if not sel.any():
+            return float("nan")
+        return float((albedo[sel] @ LUM).mean() / max((a_true[sel] @ LUM).mean(), 1e-6))
+
+    return ratio(inside), ratio(m_c <= 0.0)
+
+
 def eval_scene(bin_, d, variants, tmp, strips, light_parts=False):
     meta = json.load(open(os.path.join(d, "meta.json")))
     z = np.load(os.path.join(d, "truth.npz"))
@@ -131,18 +151,10 @@ def eval_scene(bin_, d, variants, tmp, strips, light_parts=False):
     lay = os.path.join(tmp, "lay")
     run(bin_, bg, paths["plain"], mask_path, os.path.join(tmp, "k.png"), [], layers=lay)
     true_light = true_light_a(meta, z, mask, lay)
-    info = json.load(open(os.path.join(lay, "layers.json")))
-    crop, size = info["crop"], info["working_size"]
-    # Level diagnostics (luminance means): the object's albedo over the true
-    # one, relative to the same ratio outside the object in the crop (1 = the
-    # decomposition puts the object and the scene in the same units).
-    albedo = read_exr(os.path.join(lay, "albedo.exr"))[..., :3]
-    a_true = crop_resample(z["A_a"], crop, size)
-    m_c = crop_resample(mask, crop, size)
-    in_c = (m_c > 0.99) & (crop_resample(z["cover"], crop, size) > 0.99)
-    out_c = m_c <= 0.0
-    ratio = lambda sel: float((albedo[sel] @ LUM).mean() / max((a_true[sel] @ LUM).mean(), 1e-6))
-    albedo_level = ratio(in_c) / max(ratio(out_c), 1e-6) if in_c.any() and out_c.any() else float("nan")
+    # Level diagnostics: the object's albedo ratio relative to its surroundings'
+    # (1 = the decomposition puts the object and the scene in the same units).
+    obj_ratio, around_ratio = albedo_ratios(lay, z, mask)
+    albedo_level = obj_ratio / max(around_ratio, 1e-6)
     row = {"id": meta["id"], "kind": meta["kind"], "camera": cam, "albedo_level": albedo_level}
     for kname, img in inputs.items():
         row[f"input_{kname}"] = psnr(img, comp_a, inside)
