@@ -11,7 +11,9 @@ default, which since the light network became the default made
 the depth integrated from the normals; before the depth net, "previous" was
 `--model intrinsic=classical`, as the intrinsic model card reports; the flags
 $RELIGHT_EVAL_PREVIOUS replace it when set, e.g. "--reshade old.onnx" to
-compare re-shaders on the learned layers) and with
+compare re-shaders on the learned layers; $RELIGHT_EVAL_PREVIOUS_BIN names
+another build to run it with, e.g. the previous commit's for a new embedded
+network, with RELIGHT_EVAL_PREVIOUS="" for its defaults) and with
 the built-in learned networks ("learned", today's default);
 nothing here was used for training or for any choice made on the "test"
 split.
@@ -114,6 +116,11 @@ def dilate(m, r):
 
 
 def harmonize(bin_, bg, comp, mask, out, layers, normals, light=None, reshade=True):
+    # $RELIGHT_EVAL_PREVIOUS_BIN: another build for the "previous" run, for a
+    # new embedded network (a model file in a slot is not the same: the
+    # built-in normals net runs on the object only, a file on the scene too).
+    if normals == "previous" and os.environ.get("RELIGHT_EVAL_PREVIOUS_BIN"):
+        bin_ = os.environ["RELIGHT_EVAL_PREVIOUS_BIN"]
     cmd = [bin_, "harmonize", "--bg", bg, "--composite", comp, "--mask", mask, "--out", out,
            "--shadow", "off"]
     if layers:

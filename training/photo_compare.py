@@ -7,10 +7,14 @@ shared composites, once with each flag set, and writes one strip per
 composite (the object's crop as the app cuts it: A | B, with the naive
 paste first for the two shared composites) plus a
 contact sheet of all of them, to look at before calling a change better.
+`--layer normals` (repeatable) appends that layer of the two runs' layer
+exports (A | B, e.g. `normals`, `albedo`, `shading`, `depth`) to each strip;
+`--a-bin` runs A with another build (a previous embedded network).
 The photos are not the project's; the output goes outside the repository.
 
 Usage:
     photo_compare.py --a "--albedo-parts exposure,curve" --b "" --out /tmp/photos
+    photo_compare.py --a-bin /tmp/relight_prev --layer normals --out /tmp/photos
 """
 
 from __future__ import annotations
@@ -52,18 +56,23 @@ def main():
     ap.add_argument("--b", default="", help="flags of the right result")
     ap.add_argument("--out", required=True)
     ap.add_argument("--height", type=int, default=240, help="strip height in pixels")
+    ap.add_argument("--a-bin", default=None, help="relight binary for A (default: the one for B)")
+    ap.add_argument("--layer", action="append", default=[],
+                    help="also show this layer PNG of both runs' layer exports (repeatable)")
     a = ap.parse_args()
     if not os.path.isdir(EXAMPLES):
         sys.exit(f"no shared examples at {EXAMPLES}")
     os.makedirs(a.out, exist_ok=True)
     binary = relight_bin()
+    binary_a = a.a_bin or binary
     strips = []
     for name, args in example_jobs():
         pa, pb = os.path.join(a.out, f"{name}.a.png"), os.path.join(a.out, f"{name}.b.png")
         layers = os.path.join(a.out, f"{name}.layers")
+        layers_b = os.path.join(a.out, f"{name}.b.layers")
         try:
-            run(binary, args, shlex.split(a.a), pa, layers)
-            run(binary, args, shlex.split(a.b), pb)
+            run(binary_a, args, shlex.split(a.a), pa, layers)
+            run(binary, args, shlex.split(a.b), pb, layers_b if a.layer else None)
         except RuntimeError as e:
             print(f"{name}: relight failed: {e}", file=sys.stderr)
             continue
@@ -72,6 +81,13 @@ def main():
         tiles = [im.crop((x0, y0, x1, y1)) for im in (ia, ib)]
         if args[0] == "harmonize":
             tiles.insert(0, Image.open(args[args.index("--composite") + 1]).convert("RGB").crop((x0, y0, x1, y1)))
+        for layer in a.layer:
+            for d in (layers, layers_b):
+                path = os.path.join(d, f"{layer}.png")
+                if os.path.exists(path):
+                    tiles.append(Image.open(path).convert("RGB"))
+                else:
+                    print(f"{name}: no {layer}.png in {d}", file=sys.stderr)
         h = a.height
         tiles = [t.resize((max(1, round(t.width * h / t.height)), h)) for t in tiles]
         strip = np.concatenate([np.asarray(t) for t in tiles], 1)

@@ -76,6 +76,23 @@ render_layers_held_out() {
   nice -n 19 "$PY" training/render/layers.py --out training/data/layers_held --start 90000 --count 60 --size 320x240
 }
 train_layers()  { nice -n 19 "$PY" training/layers_train.py --minutes "$MINUTES"; }
+# The normals' second run (stop 31): 700 scenes the first never saw (ids 10528-11227, their
+# own folder), fine-tuned from the stop-30 net (commit e69d0e7's normals.onnx, read from git;
+# NORMALS_INIT names another start) with the first run's recipe, 60 active minutes.
+render_layers_more() {
+  nice -n 19 "$PY" training/render/layers.py --out training/data/layers_more --start 10528 --count 700 --size 320x240
+}
+train_normals_more() {
+  local ck=training/checkpoints_normals_more init=${NORMALS_INIT:-training/checkpoints_normals_more/init.onnx}
+  mkdir -p "$ck"
+  [ -n "${NORMALS_INIT:-}" ] || [ -f "$init" ] || git show e69d0e7:assets/models/normals.onnx > "$init"
+  nice -n 19 "$PY" training/layers_train.py --data training/data/layers_more --ckpt "$ck" \
+    --init-onnx "$init" --minutes 60 --lr 1e-3
+}
+export_normals_more() {
+  nice -n 19 "$PY" training/layers_export.py --ckpt training/checkpoints_normals_more/last.pt \
+    --json training/layers_export_results.json
+}
 export_layers() { nice -n 19 "$PY" training/layers_export.py --json training/layers_export_results.json; }
 train_intrinsic()  { nice -n 19 "$PY" training/intrinsic_train.py --minutes "$MINUTES"; }
 train_depth()  { nice -n 19 "$PY" training/layers_train.py --net depth --minutes "$MINUTES"; }
@@ -199,6 +216,8 @@ for s in "${steps[@]}"; do
     render-held-out) render_held_out ;; shadow-eval) shadow_eval ;; eval-albedo) eval_albedo ;;
     render-layers) render_layers ;; render-layers-held-out) render_layers_held_out ;;
     train-layers) train_layers ;; export-layers) export_layers ;; eval-layers) eval_layers ;;
+    render-layers-more) render_layers_more ;; train-normals-more) train_normals_more ;;
+    export-normals-more) export_normals_more ;;
     photos-layers) photos_layers ;; light-fit-check) light_fit_check ;;
     train-intrinsic) train_intrinsic ;; export-intrinsic) export_intrinsic ;;
     train-depth) train_depth ;; export-depth) export_depth ;;
