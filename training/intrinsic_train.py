@@ -27,10 +27,15 @@ The body starts from the normals net's checkpoint
 already reads photo-like images; the head's last layer starts at zero
 (untrained output: grey shading 0.5 everywhere).
 
+Fine-tuning: `--init-onnx FILE` starts from an exported intrinsic net
+instead (every weight whose name and shape match; the second run starts
+from the shipped assets/models/intrinsic.onnx, see run.sh
+train-intrinsic-more).
+
 Optimiser, schedule and checkpoints as layers_train.py, in
 training/checkpoints_intrinsic/. No held-out scene is read here.
 
-Usage: intrinsic_train.py [--minutes 60] [--data training/data/layers]
+Usage: intrinsic_train.py [--minutes 60] [--data training/data/layers] [--init-onnx F]
 """
 
 from __future__ import annotations
@@ -49,6 +54,7 @@ sys.path.insert(0, HERE)
 from clock import Clock  # noqa: E402
 from layers_model import IntrinsicNet  # noqa: E402
 from layers_train import camera, crop_box, load_scenes, resize  # noqa: E402
+from model import init_from_onnx  # noqa: E402
 
 LUM_T = torch.tensor([0.2126, 0.7152, 0.0722]).view(3, 1, 1)
 
@@ -135,6 +141,8 @@ def main():
     ap.add_argument("--data", default=os.path.join(HERE, "data", "layers"))
     ap.add_argument("--ckpt", default=os.path.join(HERE, "checkpoints_intrinsic"))
     ap.add_argument("--init", default=os.path.join(HERE, "checkpoints_layers", "last.pt"))
+    ap.add_argument("--init-onnx", default=None,
+                    help="start from this exported intrinsic net instead of --init (fine-tuning)")
     ap.add_argument("--minutes", type=float, default=60)
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--limit", type=int, default=None)
@@ -155,6 +163,11 @@ def main():
         opt.load_state_dict(st["opt"])
         step, log = st["step"], st.get("log", [])
         print(f"resumed at step {step}", flush=True)
+    elif a.init_onnx:
+        got = init_from_onnx(net, a.init_onnx)
+        if got != len(net.state_dict()):
+            sys.exit(f"{a.init_onnx}: only {got} of {len(net.state_dict())} tensors match IntrinsicNet")
+        print(f"all {got} tensors from {a.init_onnx}", flush=True)
     elif a.init and os.path.exists(a.init):
         init_from_normals(net, a.init)
         print(f"body initialised from {a.init}", flush=True)

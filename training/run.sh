@@ -12,6 +12,10 @@
 #       render-held-out render-layers-held-out eval-layers photos-layers
 #                              the learned intrinsic net (assets/models/intrinsic.onnx,
 #                              INTRINSIC_MODEL_CARD.md; its body starts from the normals net)
+#   training/run.sh setup render-layers-more train-normals-more export-normals-more \
+#       train-intrinsic-more export-intrinsic-more
+#                              the second runs of the normals and intrinsic nets: fine-tuned
+#                              from their previous models on 700 new scenes
 #   training/run.sh setup render-layers train-depth export-depth \
 #       render-held-out render-layers-held-out eval-layers photos-layers
 #                              the learned depth (assets/models/depth.onnx, DEPTH_MODEL_CARD.md;
@@ -92,6 +96,20 @@ train_normals_more() {
 export_normals_more() {
   nice -n 19 "$PY" training/layers_export.py --ckpt training/checkpoints_normals_more/last.pt \
     --json training/layers_export_results.json
+}
+# The intrinsic net's second run (stop 32), the normals' recipe: the 700 layers_more scenes
+# (render-layers-more), fine-tuned from the shipped intrinsic.onnx (copied once into the
+# checkpoint folder, so a resumed run keeps its start), 50 active minutes, lr 1e-3.
+train_intrinsic_more() {
+  local ck=training/checkpoints_intrinsic_more
+  mkdir -p "$ck"
+  [ -f "$ck/init.onnx" ] || cp assets/models/intrinsic.onnx "$ck/init.onnx"
+  nice -n 19 "$PY" training/intrinsic_train.py --data training/data/layers_more --ckpt "$ck" \
+    --init-onnx "$ck/init.onnx" --minutes "${MINUTES_INTRINSIC_MORE:-50}" --lr 1e-3
+}
+export_intrinsic_more() {
+  nice -n 19 "$PY" training/layers_export.py --net intrinsic --ckpt training/checkpoints_intrinsic_more/last.pt \
+    --json training/intrinsic_export_results.json
 }
 export_layers() { nice -n 19 "$PY" training/layers_export.py --json training/layers_export_results.json; }
 train_intrinsic()  { nice -n 19 "$PY" training/intrinsic_train.py --minutes "$MINUTES"; }
@@ -218,6 +236,7 @@ for s in "${steps[@]}"; do
     train-layers) train_layers ;; export-layers) export_layers ;; eval-layers) eval_layers ;;
     render-layers-more) render_layers_more ;; train-normals-more) train_normals_more ;;
     export-normals-more) export_normals_more ;;
+    train-intrinsic-more) train_intrinsic_more ;; export-intrinsic-more) export_intrinsic_more ;;
     photos-layers) photos_layers ;; light-fit-check) light_fit_check ;;
     train-intrinsic) train_intrinsic ;; export-intrinsic) export_intrinsic ;;
     train-depth) train_depth ;; export-depth) export_depth ;;
