@@ -131,7 +131,9 @@ def albedo_ratios(lay, z, mask):
     return ratio(inside), ratio(m_c <= 0.0)
 
 
-def eval_scene(bin_, d, variants, tmp, strips, light_parts=False):
+def load_scene(d):
+    """A held-out render's (meta, truth, mask path, background path, mask in
+    [0,1], comp_a, comp_b, the paste in linear RGB: comp_b's object on comp_a)."""
     meta = json.load(open(os.path.join(d, "meta.json")))
     z = np.load(os.path.join(d, "truth.npz"))
     mask_path, bg = os.path.join(d, "mask.png"), os.path.join(d, "bg.png")
@@ -139,6 +141,11 @@ def eval_scene(bin_, d, variants, tmp, strips, light_parts=False):
     comp_a, comp_b = load_rgb(os.path.join(d, "comp_a.png")), load_rgb(os.path.join(d, "comp_b.png"))
     a_ = mask[..., None]
     lin = a_ * srgb_to_linear(comp_b) + (1 - a_) * srgb_to_linear(comp_a)
+    return meta, z, mask_path, bg, mask, comp_a, comp_b, lin
+
+
+def eval_scene(bin_, d, variants, tmp, strips, light_parts=False):
+    meta, z, mask_path, bg, mask, comp_a, comp_b, lin = load_scene(d)
     cam_lin, cam = camera_change(lin, mask, meta["id"])
     inputs = {"plain": linear_to_srgb(lin), "camera": linear_to_srgb(cam_lin)}
     paths = {}

@@ -44,13 +44,12 @@ import sys
 import tempfile
 
 import numpy as np
-from PIL import Image
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from composite_eval import albedo_ratios, run, save  # noqa: E402
-from layers_eval import load_rgb, split_of  # noqa: E402
-from prepare import linear_to_srgb, relight_bin, srgb_to_linear  # noqa: E402
+from composite_eval import albedo_ratios, load_scene, run, save  # noqa: E402
+from layers_eval import split_of  # noqa: E402
+from prepare import linear_to_srgb, relight_bin  # noqa: E402
 
 
 def object_ratios(bin_, bg, comp, mask_path, mask, z, tmp, name):
@@ -64,20 +63,19 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", default=os.path.join(HERE, "data", "render"))
     ap.add_argument("--json", default=None)
+    ap.add_argument("--split", default="all", choices=["select", "test", "all"],
+                    help="only this split's scenes (select for a choice, test read once)")
     a = ap.parse_args()
     bin_ = relight_bin()
     rows = []
     for s in sorted(os.listdir(a.data)):
         d = os.path.join(a.data, s)
-        meta = json.load(open(os.path.join(d, "meta.json")))
-        z = np.load(os.path.join(d, "truth.npz"))
-        mask_path, bg = os.path.join(d, "mask.png"), os.path.join(d, "bg.png")
-        mask = np.asarray(Image.open(mask_path).convert("L"), dtype=np.float64) / 255
-        comp_a, comp_b = load_rgb(os.path.join(d, "comp_a.png")), load_rgb(os.path.join(d, "comp_b.png"))
-        m = mask[..., None]
+        if a.split != "all" and split_of("render", int(s.lstrip("s"))) != a.split:
+            continue
+        meta, z, mask_path, bg, mask, _, _, lin = load_scene(d)
         with tempfile.TemporaryDirectory() as tmp:
             x = os.path.join(tmp, "x.png")
-            save(x, linear_to_srgb(m * srgb_to_linear(comp_b) + (1 - m) * srgb_to_linear(comp_a)))
+            save(x, linear_to_srgb(lin))
             r = {name: object_ratios(bin_, bgp, comp, mask_path, mask, z, tmp, name)
                  for name, comp, bgp in (("x", x, bg),
                                          ("src", os.path.join(d, "comp_b.png"), os.path.join(d, "comp_b.png")),
@@ -90,6 +88,8 @@ def main():
     summary = {}
     for split in ("select", "test"):
         sel = [row for row in rows if row["split"] == split]
+        if not sel:
+            continue
         summary[split] = {k: {"median": float(np.median([row[k] for row in sel])),
                               "factor_off": float(np.exp(np.median([abs(np.log(row[k])) for row in sel])))}
                           for k in ("x", "src", "a")}
