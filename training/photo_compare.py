@@ -50,6 +50,14 @@ def object_box(layers, shape):
         return 0, 0, shape[1], shape[0]
 
 
+def layer_rgb8(im):
+    """A layer PNG as 8-bit RGB: the shading and depth exports are 16-bit
+    grey, which PIL's convert("RGB") clips to white instead of scaling."""
+    if im.mode.startswith("I"):
+        im = Image.fromarray((np.asarray(im, dtype=np.float64) / 257.0).clip(0, 255).astype(np.uint8))
+    return im.convert("RGB")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--a", default="", help="flags of the left result (e.g. the previous default)")
@@ -85,7 +93,7 @@ def main():
             for d in (layers, layers_b):
                 path = os.path.join(d, f"{layer}.png")
                 if os.path.exists(path):
-                    tiles.append(Image.open(path).convert("RGB"))
+                    tiles.append(layer_rgb8(Image.open(path)))
                 else:
                     print(f"{name}: no {layer}.png in {d}", file=sys.stderr)
         h = a.height
