@@ -144,6 +144,16 @@ def load_scene(d):
     return meta, z, mask_path, bg, mask, comp_a, comp_b, lin
 
 
+def held_out_scenes(data, set_, split):
+    """The held-out scene folders of `data` in id order, of one split ("all"
+    for both): the render set's ids 9, 19, ... (the others were trained on);
+    every rooms scene is held out. Unfinished scenes (no meta.json) are skipped."""
+    ids = {int(f[1:]): os.path.join(data, f) for f in os.listdir(data)
+           if f.startswith("s") and f[1:].isdigit() and os.path.exists(os.path.join(data, f, "meta.json"))}
+    return [ids[i] for i in sorted(ids) if (set_ == "rooms" or i % 10 == 9)
+            and (split == "all" or split_of(set_, i) == split)]
+
+
 def eval_scene(bin_, d, variants, tmp, strips, light_parts=False):
     meta, z, mask_path, bg, mask, comp_a, comp_b, lin = load_scene(d)
     cam_lin, cam = camera_change(lin, mask, meta["id"])
@@ -227,11 +237,7 @@ def main():
         os.makedirs(a.strips, exist_ok=True)
     bin_ = relight_bin()
     data = a.render_data or os.path.join(HERE, "data", "render" if a.set == "render" else "rooms_held")
-    ids = {int(f[1:]): os.path.join(data, f) for f in os.listdir(data)
-           if f.startswith("s") and f[1:].isdigit() and os.path.exists(os.path.join(data, f, "meta.json"))}
-    # The render set's held-out ids are 9, 19, ...; every rooms scene is held out.
-    scenes = [ids[i] for i in sorted(ids) if (a.set == "rooms" or i % 10 == 9)
-              and (a.split == "all" or split_of(a.set, i) == a.split)]
+    scenes = held_out_scenes(data, a.set, a.split)
     if a.limit:
         scenes = scenes[:a.limit]
     rows = []

@@ -47,7 +47,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from composite_eval import albedo_ratios, load_scene, run, save  # noqa: E402
+from composite_eval import albedo_ratios, held_out_scenes, load_scene, run, save  # noqa: E402
 from layers_eval import split_of  # noqa: E402
 from prepare import linear_to_srgb, relight_bin  # noqa: E402
 
@@ -68,10 +68,7 @@ def main():
     a = ap.parse_args()
     bin_ = relight_bin()
     rows = []
-    for s in sorted(os.listdir(a.data)):
-        d = os.path.join(a.data, s)
-        if a.split != "all" and split_of("render", int(s.lstrip("s"))) != a.split:
-            continue
+    for d in held_out_scenes(a.data, "render", a.split):
         meta, z, mask_path, bg, mask, _, _, lin = load_scene(d)
         with tempfile.TemporaryDirectory() as tmp:
             x = os.path.join(tmp, "x.png")
