@@ -80,16 +80,22 @@ render_layers_held_out() {
   nice -n 19 "$PY" training/render/layers.py --out training/data/layers_held --start 90000 --count 60 --size 320x240
 }
 train_layers()  { nice -n 19 "$PY" training/layers_train.py --minutes "$MINUTES"; }
-# The normals' second run (stop 31): 700 scenes the first never saw (ids 10528-11227, their
-# own folder), fine-tuned from the stop-30 net (commit e69d0e7's normals.onnx, read from git;
-# NORMALS_INIT names another start) with the first run's recipe, 60 active minutes.
+# The second runs (stops 31, 32): 700 scenes the first runs never saw (ids 10528-11227, their
+# own folder), fine-tuned from the nets of commit e69d0e7 (read from git into the checkpoint
+# folder once, so a resumed run keeps its start; NORMALS_INIT names another start for the
+# normals) with the first runs' recipes: normals 60 active minutes (shipped), intrinsic 40
+# (tried, not shipped: INTRINSIC_MODEL_CARD.md).
 render_layers_more() {
   nice -n 19 "$PY" training/render/layers.py --out training/data/layers_more --start 10528 --count 700 --size 320x240
 }
+# init_at REV MODEL CKPT_DIR: CKPT_DIR/init.onnx from assets/models/MODEL at commit REV, once.
+init_at() {
+  mkdir -p "$3"
+  [ -f "$3/init.onnx" ] || git show "$1:assets/models/$2" > "$3/init.onnx"
+}
 train_normals_more() {
   local ck=training/checkpoints_normals_more init=${NORMALS_INIT:-training/checkpoints_normals_more/init.onnx}
-  mkdir -p "$ck"
-  [ -n "${NORMALS_INIT:-}" ] || [ -f "$init" ] || git show e69d0e7:assets/models/normals.onnx > "$init"
+  [ -n "${NORMALS_INIT:-}" ] || init_at e69d0e7 normals.onnx "$ck"
   nice -n 19 "$PY" training/layers_train.py --data training/data/layers_more --ckpt "$ck" \
     --init-onnx "$init" --minutes 60 --lr 1e-3
 }
@@ -97,15 +103,11 @@ export_normals_more() {
   nice -n 19 "$PY" training/layers_export.py --ckpt training/checkpoints_normals_more/last.pt \
     --json training/layers_export_results.json
 }
-# The intrinsic net's second run (stop 32), the normals' recipe: the 700 layers_more scenes
-# (render-layers-more), fine-tuned from the shipped intrinsic.onnx (copied once into the
-# checkpoint folder, so a resumed run keeps its start), 50 active minutes, lr 1e-3.
 train_intrinsic_more() {
   local ck=training/checkpoints_intrinsic_more
-  mkdir -p "$ck"
-  [ -f "$ck/init.onnx" ] || cp assets/models/intrinsic.onnx "$ck/init.onnx"
+  init_at e69d0e7 intrinsic.onnx "$ck"
   nice -n 19 "$PY" training/intrinsic_train.py --data training/data/layers_more --ckpt "$ck" \
-    --init-onnx "$ck/init.onnx" --minutes "${MINUTES_INTRINSIC_MORE:-50}" --lr 1e-3
+    --init-onnx "$ck/init.onnx" --minutes 40 --lr 1e-3
 }
 export_intrinsic_more() {
   nice -n 19 "$PY" training/layers_export.py --net intrinsic --ckpt training/checkpoints_intrinsic_more/last.pt \
