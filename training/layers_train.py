@@ -39,7 +39,7 @@ rerun resumes an interrupted run to its --minutes in all, and a finished
 one trains nothing (clock.py). No held-out scene is read here: the final
 checkpoint is the model (layers_eval.py measures it afterwards).
 
-Usage: layers_train.py [--net normals|depth] [--minutes 50] [--data training/data/layers]
+Usage: layers_train.py [--net normals|depth] [--minutes 50] [--data training/data/layers [DIR ...]]
 """
 
 from __future__ import annotations
@@ -236,7 +236,8 @@ def depth_loss(pred, target, wt):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--net", default="normals", choices=["normals", "depth"])
-    ap.add_argument("--data", default=os.path.join(HERE, "data", "layers"))
+    ap.add_argument("--data", nargs="+", default=[os.path.join(HERE, "data", "layers")],
+                    help="one or more scene folders, read together")
     ap.add_argument("--ckpt", default=None, help="default training/checkpoints_layers (normals), _depth (depth)")
     ap.add_argument("--init-onnx", default=None,
                     help="start from this exported net when there is no checkpoint (depth: default the shipped "
@@ -246,14 +247,14 @@ def main():
     ap.add_argument("--grad-weight", type=float, default=0.0, help="normals: weight of the gradient term")
     ap.add_argument("--minutes", type=float, default=50)
     ap.add_argument("--lr", type=float, default=1.5e-3)
-    ap.add_argument("--limit", type=int, default=None)
+    ap.add_argument("--limit", type=int, default=None, help="at most this many scenes per --data folder")
     ap.add_argument("--threads", type=int, default=2)
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     a.ckpt = a.ckpt or os.path.join(HERE, "checkpoints_layers" if a.net == "normals" else "checkpoints_depth")
     os.makedirs(a.ckpt, exist_ok=True)
     t_load = time.time()
-    scenes = load_scenes(a.data, a.limit)
+    scenes = [sc for root in a.data for sc in load_scenes(root, a.limit)]
     print(f"{len(scenes)} scenes loaded in {time.time() - t_load:.0f}s", flush=True)
     net = NormalsNet() if a.net == "normals" else DepthNet()
     if a.init_onnx is None:

@@ -16,6 +16,9 @@
 #       train-intrinsic-more export-intrinsic-more
 #                              the second runs of the normals and intrinsic nets: fine-tuned
 #                              from their previous models on 700 new scenes
+#   training/run.sh setup render-layers-more render-layers-more2 train-normals-more2 \
+#       export-normals-more2
+#                              the normals' third run: from the second on 1,400 new scenes
 #   training/run.sh setup render-layers train-depth export-depth \
 #       render-held-out render-layers-held-out eval-layers photos-layers
 #                              the learned depth (assets/models/depth.onnx, DEPTH_MODEL_CARD.md;
@@ -73,8 +76,9 @@ export_() { nice -n 19 "$PY" training/export.py --json training/export_results.j
 eval_()   { nice -n 19 "$PY" training/eval.py --json training/eval_results.json; }
 # Held-out scenes only (ids 9, 19, ... 299), for the shadow check.
 render_held_out() { nice -n 19 "$PY" training/render/render.py --start 9 --count 30 --stride 10 --spp "$SPP"; }
-# The learned normals (layers_*.py): LAYER_SCENES scenes from id 10000, 60 held-out from 90000.
-LAYER_SCENES=${LAYER_SCENES:-600}
+# The learned normals (layers_*.py): LAYER_SCENES scenes from id 10000 (528, ids 10000-10527, as the
+# shipped nets were trained: the second runs' folder starts at 10528), 60 held-out from 90000.
+LAYER_SCENES=${LAYER_SCENES:-528}
 render_layers() { nice -n 19 "$PY" training/render/layers.py --start 10000 --count "$LAYER_SCENES" --size 320x240; }
 render_layers_held_out() {
   nice -n 19 "$PY" training/render/layers.py --out training/data/layers_held --start 90000 --count 60 --size 320x240
@@ -101,6 +105,22 @@ train_normals_more() {
 }
 export_normals_more() {
   nice -n 19 "$PY" training/layers_export.py --ckpt training/checkpoints_normals_more/last.pt \
+    --json training/layers_export_results.json
+}
+# The normals' third run (stop 33): 700 more new scenes (ids 11228-11927, their own folder),
+# fine-tuned from the second run's net (commit 984f44e) on both new folders together (1,400
+# scenes) with the same recipe, 60 active minutes.
+render_layers_more2() {
+  nice -n 19 "$PY" training/render/layers.py --out training/data/layers_more2 --start 11228 --count 700 --size 320x240
+}
+train_normals_more2() {
+  local ck=training/checkpoints_normals_more2
+  init_at 984f44e normals.onnx "$ck"
+  nice -n 19 "$PY" training/layers_train.py --data training/data/layers_more training/data/layers_more2 \
+    --ckpt "$ck" --init-onnx "$ck/init.onnx" --minutes 60 --lr 1e-3
+}
+export_normals_more2() {
+  nice -n 19 "$PY" training/layers_export.py --ckpt training/checkpoints_normals_more2/last.pt \
     --json training/layers_export_results.json
 }
 train_intrinsic_more() {
@@ -238,6 +258,8 @@ for s in "${steps[@]}"; do
     train-layers) train_layers ;; export-layers) export_layers ;; eval-layers) eval_layers ;;
     render-layers-more) render_layers_more ;; train-normals-more) train_normals_more ;;
     export-normals-more) export_normals_more ;;
+    render-layers-more2) render_layers_more2 ;; train-normals-more2) train_normals_more2 ;;
+    export-normals-more2) export_normals_more2 ;;
     train-intrinsic-more) train_intrinsic_more ;; export-intrinsic-more) export_intrinsic_more ;;
     photos-layers) photos_layers ;; light-fit-check) light_fit_check ;;
     train-intrinsic) train_intrinsic ;; export-intrinsic) export_intrinsic ;;
