@@ -20,7 +20,11 @@ Loss (scale-invariant where the scale is unknowable, LEARNED-LAYERS.md):
     absolute scale is learned, so albedo stays in range);
   - the gradient of the log-luminance error, L1, at full and half size
     (sharp cast-shadow edges, no texture in the shading);
-  - log chromaticity of the shading, L1 (the light's colour).
+  - log chromaticity of the shading, L1 (the light's colour);
+  - with `--level-weight W` (default 0, the shipped recipe), W x the
+    squared gap between the mean log error inside the object and around it
+    in object crops (`level_term`): the object's albedo level relative to
+    its surroundings, which the si-MSE only weighs by area.
 
 The body starts from the normals net's checkpoint
 (training/checkpoints_layers/last.pt) minus its mask input: its encoder
@@ -105,8 +109,24 @@ def grad_l1(d, w):
     return (gx.sum() + gy.sum()) / (w.sum() * 2).clamp(min=1.0)
 
 
-def loss_fn(pred, target, wt):
-    """Returns (total, si-log luminance, gradient, chroma) for [N,4,h,w] predictions."""
+def level_term(d, wt):
+    """Mean over object crops of (mean d inside the object - mean d around it)^2.
+
+    `d` is the log shading-luminance error, so this is the object's albedo
+    level relative to its surroundings, in log units (composite_eval's
+    "albedo_level", off ~1.4x on held-out renders: level_check.py). Object
+    pixels are those weighted over 2.5 (mask > 0.5, `sample`), surroundings
+    those weighted 1 exactly (mask 0); a whole-scene batch has no object and
+    gives 0."""
+    inside = (wt > 2.5).float()
+    around = ((wt > 0.5) & (wt < 1.0 + 1e-6)).float()
+    has = ((inside.sum(dim=(1, 2, 3)) > 16) & (around.sum(dim=(1, 2, 3)) > 16)).float()
+    gap = wmean(d, inside) - wmean(d, around)
+    return (has * gap * gap).sum() / has.sum().clamp(min=1.0)
+
+
+def loss_fn(pred, target, wt, level_weight=0.0):
+    """Returns (total, si-log luminance, gradient, chroma, level) for [N,4,h,w] predictions."""
     inv = pred[:, :1].clamp(1e-4, 1 - 1e-4)
     log_l = torch.log(1 / inv - 1)
     lum_t = (target * LUM_T).sum(1, keepdim=True).clamp(min=1e-4)
@@ -118,7 +138,8 @@ def loss_fn(pred, target, wt):
     g = grad_l1(d, wt) + grad_l1(dp, (wp > 0.999).float())
     chroma_t = (target / lum_t).clamp(min=1e-3)
     c = wmean((torch.log(pred[:, 1:4].clamp(min=1e-3)) - torch.log(chroma_t)).abs().mean(1, keepdim=True), wt).mean()
-    return si + 0.5 * g + c, si, g, c
+    lv = level_term(d, wt)
+    return si + 0.5 * g + c + level_weight * lv, si, g, c, lv
 
 
 def init_from_normals(net, path):
@@ -145,6 +166,8 @@ def main():
                     help="start from this exported intrinsic net instead of --init (fine-tuning)")
     ap.add_argument("--minutes", type=float, default=60)
     ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--level-weight", type=float, default=0.0,
+                    help="weight of the object-vs-surroundings level term (level_term; 0: the shipped recipe)")
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--threads", type=int, default=2)
     a = ap.parse_args()
@@ -195,19 +218,20 @@ def main():
         else:
             size = [(256, 192), (320, 224), (224, 160)][int(rng.integers(3))]
             x, t, wt = batch(rng, scenes, obj, max(4, int(8 * 256 * 192 / (size[0] * size[1]))), size)
-        total, si, g, c = loss_fn(net(x), t, wt)
+        total, si, g, c, lv = loss_fn(net(x), t, wt, a.level_weight)
         opt.zero_grad()
         total.backward()
         torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
         opt.step()
-        run.append([total.item(), si.item(), g.item(), c.item()])
+        run.append([total.item(), si.item(), g.item(), c.item(), lv.item()])
         step += 1
         clock.tick()
         if step % 50 == 0:
             r = np.mean(run, 0)
             log.append({"step": step, "loss": float(r[0]), "si": float(r[1]), "grad": float(r[2]),
-                        "chroma": float(r[3]), "t": clock.active})
-            print(f"step {step} loss {r[0]:.4f} (si {r[1]:.4f} grad {r[2]:.4f} chroma {r[3]:.4f}) "
+                        "chroma": float(r[3]), "level": float(r[4]), "t": clock.active})
+            print(f"step {step} loss {r[0]:.4f} (si {r[1]:.4f} grad {r[2]:.4f} chroma {r[3]:.4f} "
+                  f"level {r[4]:.4f}) "
                   f"lr {lr:.2e} {clock.active:.0f}s active", flush=True)
             run = []
         if time.time() - saved > 180:
