@@ -39,7 +39,7 @@ train-intrinsic-more).
 Optimiser, schedule and checkpoints as layers_train.py, in
 training/checkpoints_intrinsic/. No held-out scene is read here.
 
-Usage: intrinsic_train.py [--minutes 60] [--data training/data/layers] [--init-onnx F]
+Usage: intrinsic_train.py [--minutes 60] [--data training/data/layers [DIR ...]] [--init-onnx F]
 """
 
 from __future__ import annotations
@@ -159,7 +159,8 @@ def init_from_normals(net, path):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", default=os.path.join(HERE, "data", "layers"))
+    ap.add_argument("--data", nargs="+", default=[os.path.join(HERE, "data", "layers")],
+                    help="one or more scene folders, read together")
     ap.add_argument("--ckpt", default=os.path.join(HERE, "checkpoints_intrinsic"))
     ap.add_argument("--init", default=os.path.join(HERE, "checkpoints_layers", "last.pt"))
     ap.add_argument("--init-onnx", default=None,
@@ -168,13 +169,13 @@ def main():
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--level-weight", type=float, default=0.0,
                     help="weight of the object-vs-surroundings level term (level_term; 0: the shipped recipe)")
-    ap.add_argument("--limit", type=int, default=None)
+    ap.add_argument("--limit", type=int, default=None, help="at most this many scenes per --data folder")
     ap.add_argument("--threads", type=int, default=2)
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     os.makedirs(a.ckpt, exist_ok=True)
     t_load = time.time()
-    scenes = load_scenes(a.data, a.limit)
+    scenes = [sc for root in a.data for sc in load_scenes(root, a.limit)]
     print(f"{len(scenes)} scenes loaded in {time.time() - t_load:.0f}s", flush=True)
     net = IntrinsicNet()
     opt = torch.optim.AdamW(net.parameters(), lr=a.lr, weight_decay=1e-4)
