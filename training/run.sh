@@ -87,8 +87,8 @@ train_layers()  { nice -n 19 "$PY" training/layers_train.py --minutes "$MINUTES"
 # The second runs (stops 31, 32): 700 scenes the first runs never saw (ids 10528-11227, their
 # own folder), fine-tuned from the nets of commit e69d0e7 (read from git into the checkpoint
 # folder once, so a resumed run keeps its start; NORMALS_INIT names another start for the
-# normals) with the first runs' recipes: normals 60 active minutes (shipped), intrinsic 40
-# (tried, not shipped: INTRINSIC_MODEL_CARD.md).
+# normals) with the first runs' recipes: normals 60 active minutes (shipped at stops 31-32; the
+# third run below starts from it), intrinsic 40 (tried, not shipped: INTRINSIC_MODEL_CARD.md).
 render_layers_more() {
   nice -n 19 "$PY" training/render/layers.py --out training/data/layers_more --start 10528 --count 700 --size 320x240
 }
