@@ -175,7 +175,7 @@ def main():
     torch.set_num_threads(a.threads)
     os.makedirs(a.ckpt, exist_ok=True)
     t_load = time.time()
-    scenes = [sc for root in a.data for sc in load_scenes(root, a.limit)]
+    scenes = load_scenes(a.data, a.limit)
     print(f"{len(scenes)} scenes loaded in {time.time() - t_load:.0f}s", flush=True)
     net = IntrinsicNet()
     opt = torch.optim.AdamW(net.parameters(), lr=a.lr, weight_decay=1e-4)

@@ -66,9 +66,11 @@ from model import init_from_onnx  # noqa: E402
 LUM = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
 
 
-def load_scenes(root, limit=None):
+def load_scenes(roots, limit=None):
+    """Every finished scene of the folders `roots`, in order; `limit`: at most this many per folder."""
+    dirs = [d for root in roots for d in sorted(glob.glob(os.path.join(root, "l*")))[:limit]]
     scenes = []
-    for d in sorted(glob.glob(os.path.join(root, "l*")))[:limit]:
+    for d in dirs:
         if not os.path.exists(os.path.join(d, "meta.json")) or ".tmp" in d:
             continue
         z = np.load(os.path.join(d, "truth.npz"))
@@ -254,7 +256,7 @@ def main():
     a.ckpt = a.ckpt or os.path.join(HERE, "checkpoints_layers" if a.net == "normals" else "checkpoints_depth")
     os.makedirs(a.ckpt, exist_ok=True)
     t_load = time.time()
-    scenes = [sc for root in a.data for sc in load_scenes(root, a.limit)]
+    scenes = load_scenes(a.data, a.limit)
     print(f"{len(scenes)} scenes loaded in {time.time() - t_load:.0f}s", flush=True)
     net = NormalsNet() if a.net == "normals" else DepthNet()
     if a.init_onnx is None:

@@ -89,8 +89,14 @@ train_layers()  { nice -n 19 "$PY" training/layers_train.py --minutes "$MINUTES"
 # folder once, so a resumed run keeps its start; NORMALS_INIT names another start for the
 # normals) with the first runs' recipes: normals 60 active minutes (shipped at stops 31-32; the
 # third run below starts from it), intrinsic 40 (tried, not shipped: INTRINSIC_MODEL_CARD.md).
-render_layers_more() {
-  nice -n 19 "$PY" training/render/layers.py --out training/data/layers_more --start 10528 --count 700 --size 320x240
+# render_layers_into DIR START: 700 layers scenes from id START into training/data/DIR.
+render_layers_into() {
+  nice -n 19 "$PY" training/render/layers.py --out "training/data/$1" --start "$2" --count 700 --size 320x240
+}
+render_layers_more() { render_layers_into layers_more 10528; }
+# export_normals_from CKPT_DIR: its last.pt to assets/models/normals.onnx.
+export_normals_from() {
+  nice -n 19 "$PY" training/layers_export.py --ckpt "$1/last.pt" --json training/layers_export_results.json
 }
 # init_at REV MODEL CKPT_DIR: CKPT_DIR/init.onnx from assets/models/MODEL at commit REV, once.
 init_at() {
@@ -103,26 +109,18 @@ train_normals_more() {
   nice -n 19 "$PY" training/layers_train.py --data training/data/layers_more --ckpt "$ck" \
     --init-onnx "$init" --minutes 60 --lr 1e-3
 }
-export_normals_more() {
-  nice -n 19 "$PY" training/layers_export.py --ckpt training/checkpoints_normals_more/last.pt \
-    --json training/layers_export_results.json
-}
+export_normals_more() { export_normals_from training/checkpoints_normals_more; }
 # The normals' third run (stop 33): 700 more new scenes (ids 11228-11927, their own folder),
 # fine-tuned from the second run's net (commit 984f44e) on both new folders together (1,400
 # scenes) with the same recipe, 60 active minutes.
-render_layers_more2() {
-  nice -n 19 "$PY" training/render/layers.py --out training/data/layers_more2 --start 11228 --count 700 --size 320x240
-}
+render_layers_more2() { render_layers_into layers_more2 11228; }
 train_normals_more2() {
   local ck=training/checkpoints_normals_more2
   init_at 984f44e normals.onnx "$ck"
   nice -n 19 "$PY" training/layers_train.py --data training/data/layers_more training/data/layers_more2 \
     --ckpt "$ck" --init-onnx "$ck/init.onnx" --minutes 60 --lr 1e-3
 }
-export_normals_more2() {
-  nice -n 19 "$PY" training/layers_export.py --ckpt training/checkpoints_normals_more2/last.pt \
-    --json training/layers_export_results.json
-}
+export_normals_more2() { export_normals_from training/checkpoints_normals_more2; }
 train_intrinsic_more() {
   local ck=training/checkpoints_intrinsic_more
   init_at e69d0e7 intrinsic.onnx "$ck"
