@@ -19,6 +19,9 @@
 #   training/run.sh setup render-layers-more render-layers-more2 train-normals-more2 \
 #       export-normals-more2
 #                              the normals' third run: from the second on 1,400 new scenes
+#   training/run.sh setup render-layers-more render-layers-more2 train-intrinsic-level \
+#       export-intrinsic-level
+#                              the intrinsic level experiment (a candidate, not the shipped net)
 #   training/run.sh setup render-layers train-depth export-depth \
 #       render-held-out render-layers-held-out eval-layers photos-layers
 #                              the learned depth (assets/models/depth.onnx, DEPTH_MODEL_CARD.md;
@@ -131,9 +134,28 @@ export_intrinsic_more() {
   nice -n 19 "$PY" training/layers_export.py --net intrinsic --ckpt training/checkpoints_intrinsic_more/last.pt \
     --json training/intrinsic_export_results.json
 }
+# The intrinsic level experiment (stop 34): from the shipped net (commit cbe7eb4) on both new
+# folders (1,400 scenes), with the object-vs-surroundings level term (--level-weight 2), lr 5e-4,
+# 30 active minutes; exported to its checkpoint folder (candidate.onnx), not over the shipped net.
+train_intrinsic_level() {
+  local ck=training/checkpoints_intrinsic_level
+  init_at cbe7eb4 intrinsic.onnx "$ck"
+  nice -n 19 "$PY" training/intrinsic_train.py --data training/data/layers_more training/data/layers_more2 \
+    --ckpt "$ck" --init-onnx "$ck/init.onnx" --level-weight 2 --minutes 30 --lr 5e-4
+}
+export_intrinsic_level() {
+  nice -n 19 "$PY" training/layers_export.py --net intrinsic --ckpt training/checkpoints_intrinsic_level/last.pt \
+    --out training/checkpoints_intrinsic_level/candidate.onnx
+}
 export_layers() { nice -n 19 "$PY" training/layers_export.py --json training/layers_export_results.json; }
 train_intrinsic()  { nice -n 19 "$PY" training/intrinsic_train.py --minutes "$MINUTES"; }
-train_depth()  { nice -n 19 "$PY" training/layers_train.py --net depth --minutes "$MINUTES"; }
+# The shipped depth (2026-12-17) and light (2026-12-22) nets' bodies started from the first normals
+# net (commit f34764a); init_at pins that start, since assets/models/normals.onnx has moved on.
+train_depth() {
+  init_at f34764a normals.onnx training/checkpoints_depth
+  nice -n 19 "$PY" training/layers_train.py --net depth --init-onnx training/checkpoints_depth/init.onnx \
+    --minutes "$MINUTES"
+}
 export_depth() {
   nice -n 19 "$PY" training/layers_export.py --net depth --json training/depth_export_results.json
 }
@@ -220,7 +242,8 @@ eval_rooms_parts() {
   done
 }
 train_light() {
-  nice -n 19 "$PY" training/light_train.py --minutes 40 --limit 1000
+  init_at f34764a normals.onnx training/checkpoints_light
+  nice -n 19 "$PY" training/light_train.py --init-onnx training/checkpoints_light/init.onnx --minutes 40 --limit 1000
   mkdir -p training/checkpoints_light_lamps
   [ -f training/checkpoints_light_lamps/last.pt ] \
     || cp training/checkpoints_light/last.pt training/checkpoints_light_lamps/last.pt
@@ -259,6 +282,7 @@ for s in "${steps[@]}"; do
     render-layers-more2) render_layers_more2 ;; train-normals-more2) train_normals_more2 ;;
     export-normals-more2) export_normals_more2 ;;
     train-intrinsic-more) train_intrinsic_more ;; export-intrinsic-more) export_intrinsic_more ;;
+    train-intrinsic-level) train_intrinsic_level ;; export-intrinsic-level) export_intrinsic_level ;;
     photos-layers) photos_layers ;; light-fit-check) light_fit_check ;;
     train-intrinsic) train_intrinsic ;; export-intrinsic) export_intrinsic ;;
     train-depth) train_depth ;; export-depth) export_depth ;;
