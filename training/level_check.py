@@ -32,7 +32,7 @@ the object the same way with or without its own surroundings), and the
 consistent comp_a is off as much: the "network" explanation. Decomposing
 the object in its own photo would not help; a better intrinsic network would.
 
-Usage: level_check.py [--json F]   (needs training/run.sh render-held-out and a release build)
+Usage: level_check.py [--split S] [--flags "--model intrinsic=F"] [--json F]   (needs training/run.sh render-held-out and a release build)
 """
 
 from __future__ import annotations
@@ -52,10 +52,10 @@ from layers_eval import split_of  # noqa: E402
 from prepare import linear_to_srgb, relight_bin  # noqa: E402
 
 
-def object_ratios(bin_, bg, comp, mask_path, mask, z, tmp, name):
+def object_ratios(bin_, bg, comp, mask_path, mask, z, tmp, name, flags=()):
     """(object, surroundings) albedo ratios (composite_eval.albedo_ratios) in `comp`'s decomposition."""
     lay = os.path.join(tmp, "lay_" + name)
-    run(bin_, bg, comp, mask_path, os.path.join(tmp, "out_" + name + ".png"), [], layers=lay)
+    run(bin_, bg, comp, mask_path, os.path.join(tmp, "out_" + name + ".png"), list(flags), layers=lay)
     return albedo_ratios(lay, z, mask)
 
 
@@ -65,6 +65,8 @@ def main():
     ap.add_argument("--json", default=None)
     ap.add_argument("--split", default="all", choices=["select", "test", "all"],
                     help="only this split's scenes (select for a choice, test read once)")
+    ap.add_argument("--flags", default="",
+                    help="extra harmonize flags, e.g. \"--model intrinsic=cand.onnx\" for a candidate net")
     a = ap.parse_args()
     bin_ = relight_bin()
     rows = []
@@ -73,7 +75,7 @@ def main():
         with tempfile.TemporaryDirectory() as tmp:
             x = os.path.join(tmp, "x.png")
             save(x, linear_to_srgb(lin))
-            r = {name: object_ratios(bin_, bgp, comp, mask_path, mask, z, tmp, name)
+            r = {name: object_ratios(bin_, bgp, comp, mask_path, mask, z, tmp, name, a.flags.split())
                  for name, comp, bgp in (("x", x, bg),
                                          ("src", os.path.join(d, "comp_b.png"), os.path.join(d, "comp_b.png")),
                                          ("a", os.path.join(d, "comp_a.png"), bg))}
