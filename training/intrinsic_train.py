@@ -24,7 +24,9 @@ Loss (scale-invariant where the scale is unknowable, LEARNED-LAYERS.md):
   - with `--level-weight W` (default 0, the shipped recipe), W x the
     squared gap between the mean log error inside the object and around it
     in object crops (`level_term`): the object's albedo level relative to
-    its surroundings, which the si-MSE only weighs by area.
+    its surroundings, which the si-MSE only weighs by area. Tried at 2
+    (then 4) from the shipped net, 2026-12-24: not shipped, the held-out
+    test composites did not follow select (INTRINSIC_MODEL_CARD.md).
 
 The body starts from the normals net's checkpoint
 (training/checkpoints_layers/last.pt) minus its mask input: its encoder

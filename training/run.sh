@@ -21,7 +21,8 @@
 #                              the normals' third run: from the second on 1,400 new scenes
 #   training/run.sh setup render-layers-more render-layers-more2 train-intrinsic-level \
 #       export-intrinsic-level
-#                              the intrinsic level experiment (a candidate, not the shipped net)
+#                              the intrinsic level-term run (tried, not shipped: a candidate
+#                              in training/checkpoints_intrinsic_level, the card has its figures)
 #   training/run.sh setup render-layers train-depth export-depth \
 #       render-held-out render-layers-held-out eval-layers photos-layers
 #                              the learned depth (assets/models/depth.onnx, DEPTH_MODEL_CARD.md;
@@ -134,9 +135,10 @@ export_intrinsic_more() {
   nice -n 19 "$PY" training/layers_export.py --net intrinsic --ckpt training/checkpoints_intrinsic_more/last.pt \
     --json training/intrinsic_export_results.json
 }
-# The intrinsic level experiment (stop 34): from the shipped net (commit cbe7eb4) on both new
-# folders (1,400 scenes), with the object-vs-surroundings level term (--level-weight 2), lr 5e-4,
-# 30 active minutes; exported to its checkpoint folder (candidate.onnx), not over the shipped net.
+# The intrinsic level-term run (stop 34, tried, not shipped: INTRINSIC_MODEL_CARD.md): from the
+# shipped net (commit cbe7eb4) on both new folders (1,400 scenes), with the object-vs-surroundings
+# level term (--level-weight 2), lr 5e-4, 30 active minutes; exported to its checkpoint folder
+# (candidate.onnx), not over the shipped net; the eval reads it with --model intrinsic=FILE.
 train_intrinsic_level() {
   local ck=training/checkpoints_intrinsic_level
   init_at cbe7eb4 intrinsic.onnx "$ck"
@@ -146,6 +148,18 @@ train_intrinsic_level() {
 export_intrinsic_level() {
   nice -n 19 "$PY" training/layers_export.py --net intrinsic --ckpt training/checkpoints_intrinsic_level/last.pt \
     --out training/checkpoints_intrinsic_level/candidate.onnx
+}
+# Its second step, also not shipped: 30 more minutes from that candidate, level weight 4, lr 3e-4.
+train_intrinsic_level2() {
+  local ck=training/checkpoints_intrinsic_level2
+  mkdir -p "$ck"
+  [ -f "$ck/init.onnx" ] || cp training/checkpoints_intrinsic_level/candidate.onnx "$ck/init.onnx"
+  nice -n 19 "$PY" training/intrinsic_train.py --data training/data/layers_more training/data/layers_more2 \
+    --ckpt "$ck" --init-onnx "$ck/init.onnx" --level-weight 4 --minutes 30 --lr 3e-4
+}
+export_intrinsic_level2() {
+  nice -n 19 "$PY" training/layers_export.py --net intrinsic --ckpt training/checkpoints_intrinsic_level2/last.pt \
+    --out training/checkpoints_intrinsic_level2/candidate.onnx
 }
 export_layers() { nice -n 19 "$PY" training/layers_export.py --json training/layers_export_results.json; }
 train_intrinsic()  { nice -n 19 "$PY" training/intrinsic_train.py --minutes "$MINUTES"; }
@@ -283,6 +297,7 @@ for s in "${steps[@]}"; do
     export-normals-more2) export_normals_more2 ;;
     train-intrinsic-more) train_intrinsic_more ;; export-intrinsic-more) export_intrinsic_more ;;
     train-intrinsic-level) train_intrinsic_level ;; export-intrinsic-level) export_intrinsic_level ;;
+    train-intrinsic-level2) train_intrinsic_level2 ;; export-intrinsic-level2) export_intrinsic_level2 ;;
     photos-layers) photos_layers ;; light-fit-check) light_fit_check ;;
     train-intrinsic) train_intrinsic ;; export-intrinsic) export_intrinsic ;;
     train-depth) train_depth ;; export-depth) export_depth ;;
