@@ -281,6 +281,10 @@ shadow_eval() {
   done
 }
 
+# The steps run inside main, called on the file's last line with its exit: bash reads a
+# script as it runs it, so an edit to this file while a long step runs would otherwise be
+# read, half-parsed, when the step returns.
+main() {
 steps=("$@")
 [ ${#steps[@]} -gt 0 ] || steps=(setup render prepare train export eval)
 for s in "${steps[@]}"; do
@@ -310,3 +314,5 @@ for s in "${steps[@]}"; do
     *) echo "unknown step $s" >&2; exit 2 ;;
   esac
 done
+}
+main "$@"; exit $?
