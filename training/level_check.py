@@ -69,13 +69,14 @@ def main():
                     help="extra harmonize flags, e.g. \"--model intrinsic=cand.onnx\" for a candidate net")
     a = ap.parse_args()
     bin_ = relight_bin()
+    flags = a.flags.split()
     rows = []
     for d in held_out_scenes(a.data, "render", a.split):
         meta, z, mask_path, bg, mask, _, _, lin = load_scene(d)
         with tempfile.TemporaryDirectory() as tmp:
             x = os.path.join(tmp, "x.png")
             save(x, linear_to_srgb(lin))
-            r = {name: object_ratios(bin_, bgp, comp, mask_path, mask, z, tmp, name, a.flags.split())
+            r = {name: object_ratios(bin_, bgp, comp, mask_path, mask, z, tmp, name, flags)
                  for name, comp, bgp in (("x", x, bg),
                                          ("src", os.path.join(d, "comp_b.png"), os.path.join(d, "comp_b.png")),
                                          ("a", os.path.join(d, "comp_a.png"), bg))}

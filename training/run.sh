@@ -98,6 +98,8 @@ render_layers_into() {
   nice -n 19 "$PY" training/render/layers.py --out "training/data/$1" --start "$2" --count 700 --size 320x240
 }
 render_layers_more() { render_layers_into layers_more 10528; }
+# The two folders of new scenes (second and third runs), read together by the later runs.
+NEW_LAYERS=(training/data/layers_more training/data/layers_more2)
 # export_normals_from CKPT_DIR: its last.pt to assets/models/normals.onnx.
 export_normals_from() {
   nice -n 19 "$PY" training/layers_export.py --ckpt "$1/last.pt" --json training/layers_export_results.json
@@ -121,15 +123,22 @@ render_layers_more2() { render_layers_into layers_more2 11228; }
 train_normals_more2() {
   local ck=training/checkpoints_normals_more2
   init_at 984f44e normals.onnx "$ck"
-  nice -n 19 "$PY" training/layers_train.py --data training/data/layers_more training/data/layers_more2 \
+  nice -n 19 "$PY" training/layers_train.py --data "${NEW_LAYERS[@]}" \
     --ckpt "$ck" --init-onnx "$ck/init.onnx" --minutes 60 --lr 1e-3
 }
 export_normals_more2() { export_normals_from training/checkpoints_normals_more2; }
+# fine_tune_intrinsic CKPT_DIR ARGS...: intrinsic_train.py from CKPT_DIR/init.onnx into CKPT_DIR.
+fine_tune_intrinsic() {
+  nice -n 19 "$PY" training/intrinsic_train.py --ckpt "$1" --init-onnx "$1/init.onnx" "${@:2}"
+}
+# export_intrinsic_candidate CKPT_DIR: its last.pt to CKPT_DIR/candidate.onnx (not the shipped file).
+export_intrinsic_candidate() {
+  nice -n 19 "$PY" training/layers_export.py --net intrinsic --ckpt "$1/last.pt" --out "$1/candidate.onnx"
+}
 train_intrinsic_more() {
   local ck=training/checkpoints_intrinsic_more
   init_at e69d0e7 intrinsic.onnx "$ck"
-  nice -n 19 "$PY" training/intrinsic_train.py --data training/data/layers_more --ckpt "$ck" \
-    --init-onnx "$ck/init.onnx" --minutes 40 --lr 1e-3
+  fine_tune_intrinsic "$ck" --data training/data/layers_more --minutes 40 --lr 1e-3
 }
 export_intrinsic_more() {
   nice -n 19 "$PY" training/layers_export.py --net intrinsic --ckpt training/checkpoints_intrinsic_more/last.pt \
@@ -142,25 +151,17 @@ export_intrinsic_more() {
 train_intrinsic_level() {
   local ck=training/checkpoints_intrinsic_level
   init_at cbe7eb4 intrinsic.onnx "$ck"
-  nice -n 19 "$PY" training/intrinsic_train.py --data training/data/layers_more training/data/layers_more2 \
-    --ckpt "$ck" --init-onnx "$ck/init.onnx" --level-weight 2 --minutes 30 --lr 5e-4
+  fine_tune_intrinsic "$ck" --data "${NEW_LAYERS[@]}" --level-weight 2 --minutes 30 --lr 5e-4
 }
-export_intrinsic_level() {
-  nice -n 19 "$PY" training/layers_export.py --net intrinsic --ckpt training/checkpoints_intrinsic_level/last.pt \
-    --out training/checkpoints_intrinsic_level/candidate.onnx
-}
+export_intrinsic_level() { export_intrinsic_candidate training/checkpoints_intrinsic_level; }
 # Its second step, also not shipped: 30 more minutes from that candidate, level weight 4, lr 3e-4.
 train_intrinsic_level2() {
   local ck=training/checkpoints_intrinsic_level2
   mkdir -p "$ck"
   [ -f "$ck/init.onnx" ] || cp training/checkpoints_intrinsic_level/candidate.onnx "$ck/init.onnx"
-  nice -n 19 "$PY" training/intrinsic_train.py --data training/data/layers_more training/data/layers_more2 \
-    --ckpt "$ck" --init-onnx "$ck/init.onnx" --level-weight 4 --minutes 30 --lr 3e-4
+  fine_tune_intrinsic "$ck" --data "${NEW_LAYERS[@]}" --level-weight 4 --minutes 30 --lr 3e-4
 }
-export_intrinsic_level2() {
-  nice -n 19 "$PY" training/layers_export.py --net intrinsic --ckpt training/checkpoints_intrinsic_level2/last.pt \
-    --out training/checkpoints_intrinsic_level2/candidate.onnx
-}
+export_intrinsic_level2() { export_intrinsic_candidate training/checkpoints_intrinsic_level2; }
 export_layers() { nice -n 19 "$PY" training/layers_export.py --json training/layers_export_results.json; }
 train_intrinsic()  { nice -n 19 "$PY" training/intrinsic_train.py --minutes "$MINUTES"; }
 # The shipped depth (2026-12-17) and light (2026-12-22) nets' bodies started from the first normals
