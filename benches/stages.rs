@@ -58,6 +58,7 @@ fn crop_1mp() -> ObjectCrop {
         },
         image,
         mask,
+        fine_shading: None,
     }
 }
 

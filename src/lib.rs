@@ -18,6 +18,7 @@ pub mod edit;
 pub mod error;
 pub mod export;
 pub mod filter;
+pub mod fine_shading;
 #[cfg(feature = "gui")]
 pub mod gui;
 pub mod harmonize;

@@ -562,3 +562,37 @@ fn shadow_tip_sets_the_light_from_where_the_shadow_falls() {
     let both = relight(&["harmonize", "--shadow-tip", "1,0", "--light", "1,1,1"]);
     assert_eq!(both.status.code(), Some(2));
 }
+
+/// `--fine-shading` takes a share in [0, 1]: anything else is a usage error
+/// that writes nothing; a share changes only the object (the outside stays
+/// byte-identical with the shadow off).
+#[test]
+fn fine_shading_is_a_share_and_changes_only_the_object() {
+    let dir = tempfile::tempdir().unwrap();
+    room(dir.path(), 50..80, 50..74);
+    for bad in ["1.5", "-0.1", "nan"] {
+        let run = harmonize_with(dir.path(), "x.png", &["--fine-shading", bad]);
+        assert_eq!(run.status.code(), Some(2), "{bad}");
+    }
+    assert!(!dir.path().join("x.png").exists());
+    let out = |name: &str, share: &str| {
+        let run = harmonize_with(
+            dir.path(),
+            name,
+            &["--fine-shading", share, "--shadow", "off"],
+        );
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        image::open(dir.path().join(name)).unwrap().to_rgb8()
+    };
+    let (none, all) = (out("none.png", "0"), out("all.png", "1"));
+    let mask = image::open(dir.path().join("mask.png")).unwrap().to_luma8();
+    for ((a, b), m) in none.pixels().zip(all.pixels()).zip(mask.pixels()) {
+        if m[0] == 0 {
+            assert_eq!(a, b);
+        }
+    }
+}

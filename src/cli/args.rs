@@ -65,6 +65,12 @@ pub struct CommonArgs {
     /// paper used 2.2) instead of the exact sRGB curve.
     #[arg(long, value_name = "G", value_parser = parse_gamma)]
     pub gamma: Option<f32>,
+    /// Share (0..1) of the object photo's fine shading (creases, contact
+    /// darkening, relief finer than the normals resolve) kept on the object
+    /// when it is relit; 0 relights all of its shading. Default: 0.5 with
+    /// the learned intrinsic layers, 0 with the classical Retinex.
+    #[arg(long, value_name = "SHARE", value_parser = parse_unit)]
+    pub fine_shading: Option<f32>,
 }
 
 /// Which re-shading stage refines the object's Lambertian shading.

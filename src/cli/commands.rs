@@ -119,6 +119,7 @@ fn options(common: &CommonArgs, shadow: &ShadowArgs) -> Options {
             softness: shadow.shadow_softness,
         },
         shadow_assume_ground: shadow.shadow == ShadowSwitch::On,
+        fine_shading: common.fine_shading,
         ..Options::default()
     }
 }

@@ -226,6 +226,9 @@ pub struct ObjectCrop {
     pub image: Rgb,
     /// The soft mask at the crop's size, clamped to \[0, 1\].
     pub mask: Plane,
+    /// Share of the crop's fine shading the analysis keeps on the object
+    /// ([`Options::fine_shading`], [`crate::fine_shading::keep_on_albedo`]).
+    pub fine_shading: Option<f32>,
 }
 
 /// The [`ObjectCrop`] of a composite and its full-size `mask` (which must
@@ -237,7 +240,12 @@ pub fn object_crop(composite: &Raster, mask: &Plane, opts: &Options) -> Result<O
     let (w, h) = fit_within(rect.width, rect.height, opts.max_size);
     let image = resize_rgb(&composite.linear_region(rect, opts.transfer), w, h);
     let mask = resize_plane(&mask.crop(rect), w, h).map(|a| a.clamp(0.0, 1.0));
-    Ok(ObjectCrop { rect, image, mask })
+    Ok(ObjectCrop {
+        rect,
+        image,
+        mask,
+        fine_shading: opts.fine_shading,
+    })
 }
 
 impl ObjectCrop {
@@ -251,6 +259,7 @@ impl ObjectCrop {
             rect: self.rect,
             image: resize_rgb(&self.image, w, h),
             mask: resize_plane(&self.mask, w, h).map(|a| a.clamp(0.0, 1.0)),
+            fine_shading: self.fine_shading,
         }
     }
 }
@@ -307,15 +316,23 @@ pub fn analyse_object<E: From<Error>>(
     crop: ObjectCrop,
     mut progress: impl FnMut(AnalysisStep) -> std::result::Result<(), E>,
 ) -> std::result::Result<ObjectAnalysis, E> {
-    let ObjectCrop { rect, image, mask } = crop;
+    let ObjectCrop {
+        rect,
+        image,
+        mask,
+        fine_shading,
+    } = crop;
     progress(AnalysisStep::Decomposition)?;
-    let intrinsic = stages.intrinsic.decompose(&image)?;
+    let mut intrinsic = stages.intrinsic.decompose(&image)?;
     progress(AnalysisStep::Normals)?;
     let normals = stages
         .normals
         .object_normals(&image, &intrinsic.shading, &mask)?;
     progress(AnalysisStep::Depth)?;
     let depth = stages.depth.depth(&image, &normals, &mask)?;
+    // After normals and depth, which read the photo's own decomposition.
+    let share = fine_shading.unwrap_or_else(|| crate::fine_shading::default_share(&intrinsic));
+    crate::fine_shading::keep_on_albedo(&mut intrinsic, &mask, share);
     Ok(ObjectAnalysis {
         rect,
         image,

@@ -94,6 +94,11 @@ pub struct Options {
     /// Cast the shadow on an assumed floor where the scene shows none under
     /// the object (`--shadow on`); otherwise such an object casts none.
     pub shadow_assume_ground: bool,
+    /// Share of the object photo's fine shading kept on the object when it
+    /// is relit (`--fine-shading`, [`crate::fine_shading`]; 0 relights it
+    /// all); `None`: the decomposition's default
+    /// ([`crate::fine_shading::default_share`]).
+    pub fine_shading: Option<f32>,
 }
 
 impl Default for Options {
@@ -106,6 +111,7 @@ impl Default for Options {
             limits: Limits::default(),
             shadow: ShadowSettings::default(),
             shadow_assume_ground: false,
+            fine_shading: None,
         }
     }
 }
