@@ -40,6 +40,9 @@
 #                              end to end in furnished held-out rooms (render/rooms.py: props,
 #                              half lit by a lamp): shipped vs classical light vs all classical;
 #                              eval-rooms-parts: which part of the light costs what
+#   training/run.sh setup render-held-out render-rooms-held-out eval-fine-shading level-floor
+#                              fine shading on/off end to end; the PSNR a better level could
+#                              win at all (README "Albedo harmonization")
 #   training/run.sh setup render-held-out eval-albedo
 #                              the albedo harmonization's default parts (composite_eval.py,
 #                              photo_compare.py; README "Albedo harmonization")
@@ -256,6 +259,18 @@ eval_rooms_parts() {
       --light-parts --json training/composite_eval_rooms_parts_$split.json
   done
 }
+# Fine shading (--fine-shading) on and off, end to end on both held-out sets (README
+# "Albedo harmonization"), and how much a better level could win at all (level_floor.py).
+eval_fine_shading() {
+  for set in render rooms; do
+    for split in select test; do
+      nice -n 19 "$PY" training/composite_eval.py --set $set --split $split \
+        --variant "previous=--fine-shading 0" --variant "default=" \
+        --json training/composite_eval_fine_shading_${set}_$split.json
+    done
+  done
+}
+level_floor() { nice -n 19 "$PY" training/level_floor.py --json training/level_floor.json; }
 train_light() {
   init_at f34764a normals.onnx training/checkpoints_light
   nice -n 19 "$PY" training/light_train.py --init-onnx training/checkpoints_light/init.onnx --minutes 40 --limit 1000
@@ -308,6 +323,7 @@ for s in "${steps[@]}"; do
     train-depth) train_depth ;; export-depth) export_depth ;;
     render-rooms-held-out) render_rooms_held_out ;; eval-rooms) eval_rooms ;;
     eval-rooms-parts) eval_rooms_parts ;;
+    eval-fine-shading) eval_fine_shading ;; level-floor) level_floor ;;
     render-lights) render_lights ;; render-lights-held-out) render_lights_held_out ;;
     train-light) train_light ;; export-light) export_light ;; eval-light) eval_light ;;
     prepare-reshade-layers) prepare_reshade_layers ;; train-reshade-layers) train_reshade_layers ;;
