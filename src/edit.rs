@@ -238,6 +238,11 @@ pub struct Edit {
     /// The object's shadow (projects saved before it existed read the default).
     #[serde(default)]
     pub shadow: ShadowSettings,
+    /// Share of the object photo's fine shading kept on the object
+    /// ([`crate::fine_shading`]; "Photo detail"); `None`: the
+    /// decomposition's default. Changing it analyses the object again.
+    #[serde(default)]
+    pub fine_shading: Option<f32>,
 }
 
 impl Default for Edit {
@@ -251,6 +256,7 @@ impl Default for Edit {
             albedo: AlbedoControls::default(),
             reshading: true,
             shadow: ShadowSettings::default(),
+            fine_shading: None,
         }
     }
 }

@@ -1535,3 +1535,28 @@ fn soak_a_thousand_edits() {
         );
     }
 }
+
+/// "Photo detail" (the fine-shading share) analyses the object again with
+/// the new share, changes only the object, and one undo brings back the
+/// decomposition's default.
+#[test]
+fn photo_detail_analyses_the_object_again_and_undo_restores_it() {
+    let mut h = demo_harness();
+    assert_eq!(h.state().analysed_fine_shading(), Some(None));
+    h.key_press(Key::Num1);
+    settle(&mut h);
+    let pane = h.get_by_label("Composite pane").rect();
+    let before = crop(&h.render().unwrap(), pane, 1.0);
+    h.state_mut().edit.fine_shading = Some(1.0);
+    settle(&mut h);
+    assert_eq!(h.state().analysed_fine_shading(), Some(Some(1.0)));
+    let after = crop(&h.render().unwrap(), pane, 1.0);
+    assert!(
+        before != after,
+        "the full share changed nothing on the demo ball"
+    );
+    undo(&mut h);
+    settle(&mut h);
+    assert_eq!(h.state().edit.fine_shading, None);
+    assert_eq!(h.state().analysed_fine_shading(), Some(None));
+}

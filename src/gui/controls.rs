@@ -31,6 +31,9 @@ pub struct ControlsInfo {
     pub shadow_tool: bool,
     /// Where the shadow falls, or why there is none (once the object is analysed).
     pub shadow_note: Option<String>,
+    /// The fine-shading share the object's layers default to
+    /// ([`crate::fine_shading::default_share`]), shown while the edit has none.
+    pub fine_shading_default: f32,
 }
 
 /// Buttons the app acts on.
@@ -152,6 +155,18 @@ pub fn controls_ui(
             );
         if ui.button("Reset placement").clicked() {
             actions.push(ControlAction::ResetPlacement);
+        }
+        let mut share = edit.fine_shading.unwrap_or(info.fine_shading_default);
+        if ui
+            .add(Slider::new(&mut share, 0.0..=1.0).text("Photo detail"))
+            .on_hover_text(
+                "How much of the object photo's fine shading (creases, folds, contact \
+                 darkening) stays on it under the new light; the object is analysed again \
+                 when the slider is let go",
+            )
+            .changed()
+        {
+            edit.fine_shading = Some(share);
         }
         ui.separator();
 

@@ -111,6 +111,8 @@ pub struct Placed {
     pub id: u64,
     /// Placement in full-resolution background pixels.
     pub placement: Placement,
+    /// The fine-shading share the analysis was made with (`Options::fine_shading`).
+    pub fine_shading: Option<f32>,
     /// The analysis of the display-resolution composite's crop (`rect` in display pixels).
     pub analysis: Arc<ObjectAnalysis>,
     /// The scene's light in the crop's shading units ([`ObjectAnalysis::matched_light`]).
@@ -427,6 +429,7 @@ pub fn analyse_placed(
     Ok(Placed {
         id,
         placement,
+        fine_shading: opts.fine_shading,
         analysis: Arc::new(analysis),
         estimate,
         shading_gain: gain,

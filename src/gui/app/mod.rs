@@ -56,6 +56,15 @@ use layer_textures::{LayerTextures, TextureKey};
 pub use preview::FirstPreview;
 use preview::FirstPreviewRequest;
 
+/// What an object analysis is made for: the placement and the fine-shading
+/// share (`Edit::fine_shading`); a change of either analyses it again.
+type AnalysisKey = (Placement, Option<f32>);
+
+/// The key a finished analysis was made for.
+fn analysed_key(p: &Placed) -> AnalysisKey {
+    (p.placement, p.fine_shading)
+}
+
 /// The live preview's thread pool: one thread per core, named.
 fn preview_pool() -> Option<rayon::ThreadPool> {
     rayon::ThreadPoolBuilder::new()
@@ -225,7 +234,8 @@ pub struct EditorApp {
     /// The `placed` analysis whose refinement was started.
     refine_requested: Option<u64>,
     jobs: Jobs,
-    requested_placement: Option<Placement>,
+    /// The placement and fine-shading share last sent to be analysed.
+    requested_placement: Option<AnalysisKey>,
     next_object_id: u64,
     reshade: ReshadeWorker,
     last_request: Option<ReshadeKey>,
@@ -478,8 +488,21 @@ impl EditorApp {
     fn placement_pending(&self) -> bool {
         self.scene.is_some()
             && self.object.is_some()
-            && self.placed.as_ref().map(|p| p.placement) != Some(self.edit.placement)
-            && self.requested_placement != Some(self.edit.placement)
+            && self.placed.as_ref().map(analysed_key) != Some(self.analysis_key())
+            && self.requested_placement != Some(self.analysis_key())
+    }
+
+    /// What an analysis of the object depends on besides the inputs: the
+    /// edit's placement and fine-shading share.
+    fn analysis_key(&self) -> AnalysisKey {
+        (self.edit.placement, self.edit.fine_shading)
+    }
+
+    /// The fine-shading share the shown analysis used (`None` before one,
+    /// or with the decomposition's default); for tests and the bench.
+    #[must_use]
+    pub fn analysed_fine_shading(&self) -> Option<Option<f32>> {
+        self.placed.as_ref().map(|p| p.fine_shading)
     }
 
     fn reshade_pending(&self) -> bool {
@@ -759,7 +782,10 @@ impl EditorApp {
             light_origin: self.light_origin(),
             albedo_edit,
             stages: self.config.stages.clone(),
-            opts: self.config.options,
+            opts: Options {
+                fine_shading: self.edit.fine_shading,
+                ..self.config.options
+            },
         };
         let name = match &req.target {
             ExportTarget::Composite { path, .. } => format!("Exporting {}", file_name(path)),
@@ -840,7 +866,7 @@ impl EditorApp {
     fn cancel_jobs(&mut self) {
         self.jobs.cancel_all();
         // Do not restart the analysis that was just cancelled.
-        self.requested_placement = Some(self.edit.placement);
+        self.requested_placement = Some(self.analysis_key());
         self.notes.push("cancelled".into());
     }
 
@@ -902,7 +928,7 @@ impl EditorApp {
                 }
                 Ok(JobOutput::Refined(placed)) => {
                     // Shown when the worker answers for it; dropped if the object moved.
-                    if self.placed.as_ref().map(|p| p.placement) == Some(placed.placement) {
+                    if self.placed.as_ref().map(analysed_key) == Some(analysed_key(&placed)) {
                         self.refining = Some(placed);
                     }
                 }
@@ -915,6 +941,7 @@ impl EditorApp {
                     // Keep the last good analysis; go back to its placement.
                     if let Some(p) = &self.placed {
                         self.edit.placement = p.placement;
+                        self.edit.fine_shading = p.fine_shading;
                         self.history.rebase(self.edit);
                     }
                 }
@@ -1089,20 +1116,20 @@ impl EditorApp {
         {
             return;
         }
-        let p = self.edit.placement;
-        if self.placed.as_ref().map(|x| x.placement) == Some(p) {
+        let key = self.analysis_key();
+        if self.placed.as_ref().map(analysed_key) == Some(key) {
             self.schedule_refinement(scene, object);
             return;
         }
-        if self.requested_placement == Some(p) {
+        if self.requested_placement == Some(key) {
             return;
         }
-        self.requested_placement = Some(p);
+        self.requested_placement = Some(key);
         // A refinement of the old placement is of no use any more.
         self.jobs.cancel(JobKind::Refine);
         self.refining = None;
         let working = Some(self.config.working_size);
-        self.spawn_analysis(JobKind::Place, scene, object, p, working, None);
+        self.spawn_analysis(JobKind::Place, scene, object, key, working, None);
     }
 
     /// Analyses a resting working-size placement again at the display
@@ -1121,24 +1148,30 @@ impl EditorApp {
             return;
         }
         self.refine_requested = Some(placed.id);
-        let (p, estimate) = (placed.placement, placed.estimate);
-        self.spawn_analysis(JobKind::Refine, scene, object, p, None, Some(estimate));
+        let (key, estimate) = (analysed_key(placed), placed.estimate);
+        self.spawn_analysis(JobKind::Refine, scene, object, key, None, Some(estimate));
     }
 
-    /// Starts the object's analysis at `p` as the job of `kind` (`Place`: at
-    /// the `working` size first; `Refine`: at the display resolution, keeping `estimate`).
+    /// Starts the object's analysis at `key`'s placement and fine-shading
+    /// share as the job of `kind` (`Place`: at the `working` size first;
+    /// `Refine`: at the display resolution, keeping `estimate`).
     fn spawn_analysis(
         &mut self,
         kind: JobKind,
         scene: Arc<SceneData>,
         object: Arc<ObjectSource>,
-        p: Placement,
+        key: AnalysisKey,
         working: Option<usize>,
         estimate: Option<crate::light::Light>,
     ) {
         let id = self.next_object_id;
         self.next_object_id += 1;
-        let (stages, opts) = (self.config.stages.clone(), self.config.options);
+        let (p, fine_shading) = key;
+        let stages = self.config.stages.clone();
+        let opts = Options {
+            fine_shading,
+            ..self.config.options
+        };
         let name = match kind {
             JobKind::Refine => "Refining the object at display resolution",
             _ => "Analysing the object",
@@ -1194,6 +1227,9 @@ impl EditorApp {
                     .is_some_and(|p| p.analysis.intrinsic.tint.is_some()),
             ),
             has_object: self.object.is_some(),
+            fine_shading_default: self.placed.as_ref().map_or(0.0, |p| {
+                crate::fine_shading::default_share(&p.analysis.intrinsic)
+            }),
             reshader: self.config.stages.reshader.name().to_owned(),
             light_origin: self.light_origin(),
             shadow_tool: self.shadow_tool,
