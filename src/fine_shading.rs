@@ -26,6 +26,18 @@ use crate::intrinsic::Intrinsic;
 /// `Options::fine_shading`).
 pub const DEFAULT_SHARE: f32 = 0.5;
 
+/// Scale below which shading counts as fine: the local mean's Gaussian
+/// sigma, as a fraction of the crop's long side (3% chosen over 5% on the
+/// same select scenes: equal PSNR, less of the old light's shape).
+pub const SCALE: f32 = 0.03;
+/// Largest fine-shading deviation moved, in log shading (before the share):
+/// creases and contact darkening sit within it, while the terminator of a
+/// hard light in the object's photo (a dark crescent with a sharp edge)
+/// would otherwise come along as a seam under the new light.
+pub const MAX_LOG: f32 = 0.4;
+/// Shading floor before the logarithm (black pixels carry no shading).
+const FLOOR: f32 = 1e-4;
+
 /// The default share for a decomposition: [`DEFAULT_SHARE`] when its
 /// shading is RGB (the learned layers, the only ones it was measured on),
 /// none with grey shading (the classical Retinex, whose shading's fine
@@ -39,17 +51,6 @@ pub fn default_share(intrinsic: &Intrinsic) -> f32 {
         0.0
     }
 }
-/// Scale below which shading counts as fine: the local mean's Gaussian
-/// sigma, as a fraction of the crop's long side (3% chosen over 5% on the
-/// same select scenes: equal PSNR, less of the old light's shape).
-pub const SCALE: f32 = 0.03;
-/// Largest fine-shading deviation moved, in log shading (before the share):
-/// creases and contact darkening sit within it, while the terminator of a
-/// hard light in the object's photo (a dark crescent with a sharp edge)
-/// would otherwise come along as a seam under the new light.
-pub const MAX_LOG: f32 = 0.4;
-/// Shading floor before the logarithm (black pixels carry no shading).
-const FLOOR: f32 = 1e-4;
 
 /// Moves `share` (clamped to \[0, 1\]) of the fine shading of `intrinsic`
 /// into its albedo, weighted by the soft object `mask` (same size). Pixels

@@ -498,8 +498,9 @@ impl EditorApp {
         (self.edit.placement, self.edit.fine_shading)
     }
 
-    /// The fine-shading share the shown analysis used (`None` before one,
-    /// or with the decomposition's default); for tests and the bench.
+    /// The fine-shading share the shown analysis was made with (outer
+    /// `None`: no analysis yet; inner `None`: the decomposition's default),
+    /// for the GUI tests.
     #[must_use]
     pub fn analysed_fine_shading(&self) -> Option<Option<f32>> {
         self.placed.as_ref().map(|p| p.fine_shading)
